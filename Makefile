@@ -1,0 +1,21 @@
+# Two commands on a fresh clone: `make demo` and `make test` (see README).
+PYTHON ?= python3
+UV := $(shell command -v uv 2>/dev/null || echo "$(PYTHON) -m uv")
+
+.PHONY: setup demo test lint bench
+
+setup:
+	@$(UV) --version >/dev/null 2>&1 || $(PYTHON) -m pip install --quiet uv
+	@$(UV) sync --locked --quiet
+
+demo: setup
+	$(UV) run --locked fourarm demo
+
+test: setup
+	$(UV) run --locked pytest
+
+lint: setup
+	$(UV) run --locked ruff check .
+
+bench: setup
+	$(UV) run --locked fourarm bench

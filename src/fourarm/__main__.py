@@ -1,0 +1,3 @@
+from fourarm.cli import main
+
+raise SystemExit(main())

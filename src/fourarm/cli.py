@@ -1,0 +1,114 @@
+"""The ``fourarm`` command line: argument parsing, progress and printing; no logic of its own."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from fourarm import __version__
+from fourarm.errors import FourArmError
+from fourarm.params import STRATEGIES, load_params, params_to_json, params_to_toml
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # one line, exit 2
+        self.exit(2, f"fourarm: error: {message}\n")
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
+    return v
+
+
+def _positive_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (v > 0 and v < 1e6):
+        raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got {text!r}")
+    return v
+
+
+def cmd_params(args) -> int:
+    p = load_params(args.config, args.strategy)
+    sys.stdout.write(params_to_json(p) + "\n" if args.json else params_to_toml(p))
+    return 0
+
+
+def cmd_run(args) -> int:
+    from fourarm.sim.trial import run_trial_to_dir
+
+    p = load_params(args.config, args.strategy)
+    out = Path(args.out or f"out/run_{p.strategy.replace('+', 'F')}_seed{args.seed}")
+    result = run_trial_to_dir(
+        p, out, seed=args.seed, participant=args.participant, max_time_s=args.max_time_s,
+        video=args.video, progress=not args.quiet)
+    m = result.metrics
+    print(f"{p.strategy}: {m['subtasks_completed']}/8 sub-tasks, falls {m['falls']}, "
+          f"success {m['success']:.3f}, wrote {out}/")
+    return 0
+
+
+def cmd_demo(args) -> int:
+    from fourarm.sim.trial import run_demo
+
+    run_demo(Path(args.out), seed=args.seed, max_time_s=args.max_time_s,
+             progress=not args.quiet)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = _Parser(prog="fourarm", description=(
+        "Contact-initiated shared control of two supernumerary robot arms driven by the feet "
+        "(strategies U, U+F, C, C+F), with a MuJoCo digital twin."))
+    ap.add_argument("--version", action="version", version=f"fourarm {__version__}")
+    sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    sp = sub.add_parser("params", help="print every effective parameter (TOML or JSON)")
+    sp.add_argument("--strategy", choices=STRATEGIES, help="strategy (default U+F)")
+    sp.add_argument("--config", metavar="FILE", help="TOML file overriding any subset")
+    sp.add_argument("--json", action="store_true", help="JSON instead of TOML")
+    sp.set_defaults(func=cmd_params)
+
+    sr = sub.add_parser("run", help="one 4A trial on the digital twin; writes the trial files")
+    sr.add_argument("--strategy", choices=STRATEGIES, required=True)
+    sr.add_argument("--participant", default="default",
+                    help="operator model (default: the scripted operator)")
+    sr.add_argument("--seed", type=_positive_int, default=0)
+    sr.add_argument("--config", metavar="FILE")
+    sr.add_argument("--max-time-s", type=_positive_float, default=300.0)
+    sr.add_argument("--out", metavar="DIR")
+    sr.add_argument("--video", action="store_true", help="also write trial.mp4")
+    sr.add_argument("--quiet", action="store_true", help="no progress bar")
+    sr.set_defaults(func=cmd_run)
+
+    sd = sub.add_parser("demo", help="all four strategies, a comparison table, out/demo/")
+    sd.add_argument("--out", default="out/demo", metavar="DIR")
+    sd.add_argument("--seed", type=_positive_int, default=0)
+    sd.add_argument("--max-time-s", type=_positive_float, default=300.0)
+    sd.add_argument("--quiet", action="store_true")
+    sd.set_defaults(func=cmd_demo)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except FourArmError as exc:
+        print(f"fourarm: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("fourarm: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,1 @@
+"""Control laws of §2 as pure numpy functions (no simulator)."""

@@ -1,0 +1,27 @@
+"""Parameters: frozen dataclasses with Appendix B defaults, TOML load/save and validation."""
+
+from fourarm.params.io import (
+    load_params,
+    params_from_dict,
+    params_to_dict,
+    params_to_json,
+    params_to_toml,
+)
+from fourarm.params.model import (
+    SIDES,
+    STRATEGIES,
+    ArmParams,
+    CoordinationParams,
+    GraspParams,
+    MappingParams,
+    Params,
+    PlatformParams,
+    TimingParams,
+)
+from fourarm.params.sim import SimParams
+
+__all__ = [
+    "SIDES", "STRATEGIES", "ArmParams", "CoordinationParams", "GraspParams", "MappingParams",
+    "Params", "PlatformParams", "SimParams", "TimingParams", "load_params", "params_from_dict",
+    "params_to_dict", "params_to_json", "params_to_toml",
+]

@@ -1,0 +1,74 @@
+"""Parameters of the digital twin and the 4A scene (not in the paper's Appendix B).
+
+Positions are in the world frame, which we define as the right robot's base frame (the frame of
+Appendix B's x_o, reference-data §1b): +x from the person towards the robots, +y to the person's
+left, +z up. Every value here is a modelling choice or a fact from reference-data; ``src`` says.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from fourarm.params.fields import _f
+
+REF = "reference-data"
+OURS = "ours (modelling choice)"
+
+
+@dataclass(frozen=True)
+class SimParams:
+    physics_dt_s: float = _f(0.001, lo=1e-5, hi=0.01, doc="MuJoCo time step", src="issue 3")
+    base_pose_world_left: tuple = _f(
+        (0.0, 0.9, 0.0, 1.0, 0.0, 0.0, 0.0), lo=-10.0, hi=10.0, length=7,
+        doc="[x, y, z, qw, qx, qy, qz] of the left robot base", src=REF + " §1")
+    base_pose_world_right: tuple = _f(
+        (0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0), lo=-10.0, hi=10.0, length=7,
+        doc="[x, y, z, qw, qx, qy, qz] of the right robot base", src=REF + " §1")
+    tool_offset_left_m: float = _f(0.1173, lo=0.0, hi=0.5, doc="flange to palm surface",
+                                   src=REF + " §1")
+    tool_offset_right_m: float = _f(0.1056, lo=0.0, hi=0.5, doc="flange to palm surface",
+                                    src=REF + " §1")
+    tool_mass_kg: float = _f(0.2, lo=0.01, hi=5.0, doc="F/T tool (palm) mass", src=REF + " §1")
+    tool_com_m: float = _f(0.02, lo=0.0, hi=0.5, doc="tool CoM along the tool axis",
+                           src=REF + " §1")
+    palm_half_size_m: tuple = _f((0.04, 0.04, 0.005), lo=0.001, hi=0.5, length=3,
+                                 doc="flat palm box half sizes (u, v, thickness)", src=OURS)
+    ft_filter_alpha: float = _f(0.1, lo=0.0, hi=1.0,
+                                doc="F_f = (1-alpha) F_f + alpha F per control tick",
+                                src=REF + " §1")
+    ft_bias_samples: int = _f(50, lo=1, hi=10000, doc="samples averaged for bias removal",
+                              src=REF + " §1")
+    ft_noise_std_n: float = _f(0.0, lo=0.0, hi=10.0, doc="white noise on F/T forces (option)",
+                               src=OURS)
+    ft_bias_n: tuple = _f((0.0, 0.0, 0.0), lo=-100.0, hi=100.0, length=3,
+                          doc="constant sensor bias added (option; removed at start)", src=OURS)
+    palm_friction: float = _f(
+        0.5, lo=0.0, hi=3.0,
+        doc="palm-object sliding friction: a 2-palm grasp holds the 0.525 kg object above "
+        "~5.2 N normal force each and drops it below (PLA on PLA/rubber tape ~0.3-0.6)", src=OURS)
+    object_mass_kg: float = _f(0.525, lo=0.01, hi=10.0, doc="object mass", src="§3.1")
+    object_half_size_m: tuple = _f((0.1, 0.05, 0.05), lo=0.005, hi=1.0, length=3,
+                                   doc="object box half sizes; grasp faces are normal to y",
+                                   src=REF + " §4")
+    table_height_m: float = _f(0.10, lo=-2.0, hi=2.0,
+                               doc="table top z (palm centre at the 0.15 m floor reaches the "
+                               "object's centre)", src=OURS)
+    object_start_xy_m: tuple = _f((-0.55, 0.68), lo=-3.0, hi=3.0, length=2,
+                                  doc="object start, on the person's left", src=OURS)
+    scale_xy_m: tuple = _f((-0.62, 0.45), lo=-3.0, hi=3.0, length=2,
+                           doc="weighing scale, in front of the person", src=OURS)
+    final_xy_m: tuple = _f((-0.55, 0.22), lo=-3.0, hi=3.0, length=2,
+                           doc="final zone, on the person's right", src=OURS)
+    front_position_m: tuple = _f((-0.65, 0.45, 0.32), lo=-3.0, hi=3.0, length=3,
+                                 doc="where the object is held for the screws", src=OURS)
+    arm_joint_damping_nm_s_per_rad: float = _f(0.5, lo=0.0, hi=50.0, doc="viscous joint friction",
+                                               src=OURS)
+    nullspace_stiffness_nm_per_rad: float = _f(
+        5.0, lo=0.0, hi=500.0, doc="null-space posture spring towards the initial posture",
+        src=OURS)
+    nullspace_damping_nm_s_per_rad: float = _f(1.0, lo=0.0, hi=100.0,
+                                               doc="null-space joint damping", src=OURS)
+    platform_joint_friction: tuple = _f(
+        (2.0, 2.0, 0.05, 0.05, 0.05), lo=0.0, hi=100.0, length=5,
+        doc="platform viscous friction (N·s/m, N·m·s/rad)", src=OURS)
+    seed_noise: bool = _f(True, doc="draw sensor noise from the trial seed", src=OURS)
