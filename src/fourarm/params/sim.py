@@ -47,20 +47,24 @@ class SimParams:
         doc="palm-object sliding friction: a 2-palm grasp holds the 0.525 kg object above "
         "~5.2 N normal force each and drops it below (PLA on PLA/rubber tape ~0.3-0.6)", src=OURS)
     object_mass_kg: float = _f(0.525, lo=0.01, hi=10.0, doc="object mass", src="§3.1")
-    object_half_size_m: tuple = _f((0.1, 0.05, 0.05), lo=0.005, hi=1.0, length=3,
+    object_half_size_m: tuple = _f((0.08, 0.05, 0.05), lo=0.005, hi=1.0, length=3,
                                    doc="object box half sizes; grasp faces are normal to y",
                                    src=REF + " §4")
     table_height_m: float = _f(0.10, lo=-2.0, hi=2.0,
                                doc="table top z (palm centre at the 0.15 m floor reaches the "
                                "object's centre)", src=OURS)
-    object_start_xy_m: tuple = _f((-0.55, 0.68), lo=-3.0, hi=3.0, length=2,
+    object_start_xy_m: tuple = _f((-0.68, 0.66), lo=-3.0, hi=3.0, length=2,
                                   doc="object start, on the person's left", src=OURS)
-    scale_xy_m: tuple = _f((-0.62, 0.45), lo=-3.0, hi=3.0, length=2,
+    scale_xy_m: tuple = _f((-0.66, 0.45), lo=-3.0, hi=3.0, length=2,
                            doc="weighing scale, in front of the person", src=OURS)
-    final_xy_m: tuple = _f((-0.55, 0.22), lo=-3.0, hi=3.0, length=2,
+    final_xy_m: tuple = _f((-0.68, 0.24), lo=-3.0, hi=3.0, length=2,
                            doc="final zone, on the person's right", src=OURS)
     front_position_m: tuple = _f((-0.65, 0.45, 0.32), lo=-3.0, hi=3.0, length=3,
                                  doc="where the object is held for the screws", src=OURS)
+    rest_palm_separation_m: float = _f(
+        0.2, lo=0.0, hi=0.8,
+        doc="palms start this far apart along y around x_o (with both feet centred Appendix B's "
+        "two attractors coincide at x_o, so the rest pose opens them)", src=OURS)
     arm_joint_damping_nm_s_per_rad: float = _f(0.5, lo=0.0, hi=50.0, doc="viscous joint friction",
                                                src=OURS)
     nullspace_stiffness_nm_per_rad: float = _f(
