@@ -29,13 +29,32 @@ def foot_impedance(xi_target: np.ndarray, xi: np.ndarray, xi_dot: np.ndarray) ->
 
 
 class FixedPoseOperator:
+    """Feet holding fixed platform poses. With ``compensate`` the feet also push back exactly
+    the torque the platform motors render (a leg that does not yield to the haptic feedback)."""
+
     name = "fixed-pose"
 
-    def __init__(self, xi_targets: np.ndarray):
+    def __init__(self, xi_targets: np.ndarray, compensate: bool = False):
         self.xi_targets = np.asarray(xi_targets, dtype=float)
+        self.compensate = compensate
 
     def act(self, percept, rng):
-        return np.array([foot_impedance(self.xi_targets[i], percept.xi[i], percept.xi_dot[i])
+        f = np.array([foot_impedance(self.xi_targets[i], percept.xi[i], percept.xi_dot[i])
+                      for i in (0, 1)])
+        return f - percept.tau_rendered if self.compensate else f
+
+
+class ScheduleOperator:
+    """Stiff feet following ``xi_of_t(t_s) -> (2, 5)`` platform poses (tests, benchmarks)."""
+
+    name = "schedule"
+
+    def __init__(self, xi_of_t):
+        self.xi_of_t = xi_of_t
+
+    def act(self, percept, rng):
+        xi_t = np.asarray(self.xi_of_t(percept.t_s), dtype=float)
+        return np.array([foot_impedance(xi_t[i], percept.xi[i], percept.xi_dot[i])
                          for i in (0, 1)])
 
 
@@ -80,7 +99,6 @@ class ScriptedOperator:
     def _targets(self, t: float, percept) -> np.ndarray:
         """Palm targets (2, 3) of the script at time t."""
         g = np.array((0, self.half_w, 0))
-        obj = percept.object_position_m
         if t < 1.0:
             return self.rest
         pre = np.array((self.start + g + (0, 0.06, 0), self.start - g - (0, 0.06, 0)))

@@ -1,0 +1,231 @@
+"""One 4A trial end to end, and its files (``shared/docs/interfaces.md``).
+
+``run_trial`` runs the closed loop and returns the log and metrics; ``run_trial_to_dir`` also
+writes ``trial.parquet`` (with the configuration, version, seed and base poses in its
+metadata), ``metrics.json``, ``forces.png`` and, with ``video``, ``trial.mp4``. Every file is
+written to a temporary name and renamed, so a killed run never leaves a half file.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from fourarm import __version__
+from fourarm.errors import ConfigError, SimulationError
+from fourarm.params import STRATEGIES, Params, params_to_toml
+from fourarm.sim.loop import ClosedLoop
+from fourarm.task.metrics import trial_metrics
+from fourarm.task.monitor import current_subtask, detect_subtasks, geometry_from_params
+
+OPERATORS = ("default", "scripted")
+
+
+@dataclass
+class TrialResult:
+    params: Params
+    seed: int
+    participant: str
+    log: dict
+    metrics: dict
+    wall_s: float
+
+
+def make_operator(name: str, p: Params):
+    from fourarm.operator.scripted import ScriptedOperator
+
+    if name in OPERATORS:
+        return ScriptedOperator(p)
+    raise ConfigError(f"--participant {name!r}: expected one of {', '.join(OPERATORS)}")
+
+
+def _progress_bar(label: str):
+    t0 = time.monotonic()
+
+    def show(done: int, total: int) -> None:
+        frac = done / max(total, 1)
+        el = time.monotonic() - t0
+        eta = el / frac - el if frac > 0 else float("nan")
+        bar = "#" * int(30 * frac)
+        sys.stderr.write(f"\r{label} [{bar:<30}] {100 * frac:5.1f}%  ETA {eta:5.0f} s")
+        if done >= total:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+    return show
+
+
+def run_trial(p: Params, seed: int = 0, participant: str = "default",
+              max_time_s: float = 300.0, progress: bool = False, frame_callback=None,
+              frame_every: int = 0) -> TrialResult:
+    """Run one trial; stop at ``max_time_s`` or when the 8 sub-tasks are done."""
+    op = make_operator(participant, p)
+    loop = ClosedLoop(p, op, seed=seed, max_time_s=max_time_s)
+    show = _progress_bar(f"{p.strategy:>3}") if progress else None
+    t0 = time.perf_counter()
+    for k in range(loop.n_ticks):
+        loop.tick()
+        if frame_callback is not None and frame_every and k % frame_every == 0:
+            frame_callback(loop)
+        if show and k % 400 == 0:
+            show(k, loop.n_ticks)
+    if show:
+        show(loop.n_ticks, loop.n_ticks)
+    wall = time.perf_counter() - t0
+    log = loop.log.as_dict()
+    geom = geometry_from_params(p)
+    durations, falls = detect_subtasks(log, geom)
+    log["subtask"] = current_subtask(durations, log["t_s"])
+    m = {"strategy": p.strategy, "participant": participant, "seed": seed}
+    m.update(trial_metrics(durations, falls, log))
+    m["wall_time_s"] = wall
+    return TrialResult(p, seed, participant, log, m, wall)
+
+
+def _atomic_write(path: Path, write) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    write(tmp)
+    os.replace(tmp, path)
+
+
+def write_parquet(result: TrialResult, path: Path) -> None:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    cols = {}
+    for k, v in result.log.items():
+        if k == "mode":
+            cols[k] = pa.array(list(v), type=pa.string())
+        elif k == "t_s" or np.asarray(v).dtype.kind in "bi":
+            cols[k] = pa.array(np.asarray(v))
+        else:  # float32 keeps 1e-7 relative precision (sub-micrometre on positions)
+            cols[k] = pa.array(np.asarray(v, dtype=np.float32))
+    s = result.params.sim
+    meta = {
+        "fourarm.config_toml": params_to_toml(result.params),
+        "fourarm.version": __version__,
+        "fourarm.seed": str(result.seed),
+        "fourarm.strategy": result.params.strategy,
+        "fourarm.participant": result.participant,
+        "base_pose_world_left": json.dumps(list(s.base_pose_world_left)),
+        "base_pose_world_right": json.dumps(list(s.base_pose_world_right)),
+    }
+    table = pa.table(cols).replace_schema_metadata(meta)
+    _atomic_write(path, lambda t: pq.write_table(table, t, compression="zstd"))
+
+
+def plot_forces(result: TrialResult, path: Path) -> None:
+    """The paper's Figure 8 for this trial."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    log = result.log
+    t = log["t_s"]
+    fig, axes = plt.subplots(3, 1, figsize=(9, 6), sharex=True,
+                             gridspec_kw={"height_ratios": [3, 3, 1]})
+    for ax, side, c in ((axes[0], "left", "tab:orange"), (axes[1], "right", "tab:blue")):
+        tag = side[0].upper()
+        ax.plot(t, log[f"force_meas_{side}_n"], color=c, label=f"measured ({tag})")
+        ax.plot(t, log[f"force_des_{side}_n"], "--", color="k", label=f"desired ({tag})")
+        ax.set_ylabel("normal force [N]")
+        ax.legend(loc="upper right", fontsize=8)
+        ax.grid(alpha=0.3)
+    axes[2].fill_between(t, 0, log["grasped"].astype(float), step="pre", alpha=0.5,
+                         label="object grasped", color="tab:green")
+    axes[2].plot(t, 0.5 * log["coordinated"].astype(float), color="tab:purple",
+                 label="coordinated (0.5)")
+    axes[2].set_yticks([0, 0.5, 1])
+    axes[2].set_xlabel("time [s]")
+    axes[2].legend(loc="upper right", fontsize=8)
+    fig.suptitle(f"Strategy {result.params.strategy}, participant {result.participant}, "
+                 f"seed {result.seed} (Figure 8 analog)")
+    fig.tight_layout()
+    _atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
+    plt.close(fig)
+
+
+class VideoWriter:
+    """Offscreen MuJoCo frames to an MP4 (imageio-ffmpeg); raises SimulationError without GL."""
+
+    def __init__(self, model, path: Path, fps: int = 25):
+        import imageio.v2 as imageio
+        import mujoco
+
+        try:
+            self.renderer = mujoco.Renderer(model, height=480, width=640)
+        except Exception as exc:  # noqa: BLE001 - any GL failure means: no video here
+            raise SimulationError(
+                f"--video needs an OpenGL context (try MUJOCO_GL=egl or osmesa): {exc}") from None
+        self.tmp = path.with_name(path.name + ".tmp.mp4")
+        self.path = path
+        self.writer = imageio.get_writer(self.tmp, fps=fps, codec="libx264", quality=6)
+
+    def __call__(self, loop) -> None:
+        self.renderer.update_scene(loop.twin.data, camera="user")
+        self.writer.append_data(self.renderer.render())
+
+    def close(self) -> None:
+        self.writer.close()
+        os.replace(self.tmp, self.path)
+
+
+def run_trial_to_dir(p: Params, out: Path, seed: int = 0, participant: str = "default",
+                     max_time_s: float = 300.0, video: bool = False,
+                     progress: bool = False) -> TrialResult:
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    vw = None
+    cb, every = None, 0
+    if video:
+        from fourarm.sim.twin import DigitalTwin
+
+        vw = VideoWriter(DigitalTwin(p, seed).model, out / "trial.mp4")
+        cb, every = vw, int(round(1.0 / (25 * p.timing.control_dt_s)))
+    try:
+        result = run_trial(p, seed, participant, max_time_s, progress, cb, every)
+    finally:
+        if vw is not None:
+            vw.close()
+    write_parquet(result, out / "trial.parquet")
+    _atomic_write(out / "metrics.json",
+                  lambda t: t.write_text(json.dumps(result.metrics, indent=2) + "\n"))
+    plot_forces(result, out / "forces.png")
+    return result
+
+
+def run_demo(out: Path, seed: int = 0, max_time_s: float = 300.0, progress: bool = True):
+    """All four strategies for the default participant; a comparison table; files in out/."""
+    from fourarm.params import load_params
+
+    rows = []
+    for s in STRATEGIES:
+        p = load_params(strategy=s)
+        r = run_trial_to_dir(p, Path(out) / s.replace("+", "F"), seed=seed,
+                             max_time_s=max_time_s, progress=progress)
+        rows.append(r.metrics)
+    print(format_table(rows))
+    return rows
+
+
+def format_table(rows: list[dict]) -> str:
+    def fmt(v):
+        return "-" if v is None else f"{v:.1f}"
+
+    head = (f"{'strategy':>8} {'sub-tasks':>9} {'falls':>5} {'success':>7} {'time s':>7} "
+            f"{'F_L mean':>8} {'F_L std':>7} {'F_R mean':>8} {'F_R std':>7}")
+    lines = [head, "-" * len(head)]
+    for m in rows:
+        lines.append(
+            f"{m['strategy']:>8} {m['subtasks_completed']:>9d} {m['falls']:>5d} "
+            f"{m['success']:>7.3f} {m['total_time_s']:>7.1f} "
+            f"{fmt(m['force_mean_n']['left']):>8} {fmt(m['force_std_n']['left']):>7} "
+            f"{fmt(m['force_mean_n']['right']):>8} {fmt(m['force_std_n']['right']):>7}")
+    lines.append("Operator: the scripted test driver (not a model of a person); see README.")
+    return "\n".join(lines)

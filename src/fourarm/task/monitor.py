@@ -1,0 +1,159 @@
+"""The task monitor: the eight sub-tasks of §3.1 and the falls, detected from a trial log.
+
+Pure function of the log columns (``t_s``, ``grasped``, ``object_{x,y,z}``, ``scale_kg``,
+``x_<side>_{x,y,z}``) and the scene geometry. Rules, checked in order (sub-task k can only end
+after k - 1 has):
+
+1. reach and grasp: grasped (eq. 12) continuously for ``hold_s``.
+2. lift and bring in front: grasped, object centre within ``front_tol_m`` of the front position.
+3. screws: object held (grasped) within ``screw_zone_m`` of the front position for a total of
+   ``screwing_s`` (four screws; reference-data §5b: 10-20 s each, we take 10 s). Without a
+   model of the hands this is the time the hands would need, not a screw count.
+4. on the scale: object resting on the scale plate (centre within the plate, height within
+   1 cm of resting on it).
+5. break the grasp and weigh: not grasped, and the scale reads the object's mass within 5 %
+   continuously for ``hold_s``.
+6. grasp again: grasped continuously for ``hold_s``.
+7. move to the final zone and release: not grasped, object resting in the final zone.
+8. robots back: both palms within ``rest_tol_m`` of their rest positions.
+
+Falls: each time the object, not grasped, moves down faster than ``fall_speed_m_s`` (it drops
+rather than being placed), counted once per drop (re-armed when it is at rest again).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class TaskGeometry:
+    front_m: tuple
+    scale_xy_m: tuple
+    scale_top_z_m: float
+    final_xy_m: tuple
+    table_z_m: float
+    object_half_z_m: float
+    object_mass_kg: float
+    rest_palms_m: tuple  # ((x, y, z), (x, y, z))
+    hold_s: float = 0.25
+    front_tol_m: float = 0.05
+    screw_zone_m: float = 0.10
+    screwing_s: float = 40.0
+    zone_half_m: tuple = (0.11, 0.07)
+    rest_tol_m: float = 0.05
+    fall_speed_m_s: float = 0.3
+
+
+def geometry_from_params(p) -> TaskGeometry:
+    from fourarm.sim.loop import rest_palm_positions
+    from fourarm.sim.model import SCALE_HALF_M
+
+    s = p.sim
+    return TaskGeometry(
+        front_m=tuple(s.front_position_m), scale_xy_m=tuple(s.scale_xy_m),
+        scale_top_z_m=s.table_height_m + 2 * SCALE_HALF_M[2], final_xy_m=tuple(s.final_xy_m),
+        table_z_m=s.table_height_m, object_half_z_m=s.object_half_size_m[2],
+        object_mass_kg=s.object_mass_kg,
+        rest_palms_m=tuple(map(tuple, rest_palm_positions(p))))
+
+
+def _sustained(cond: np.ndarray, start: int, n: int) -> int | None:
+    """First index >= start at which cond has held for n consecutive ticks."""
+    run = 0
+    for i in range(start, cond.size):
+        run = run + 1 if cond[i] else 0
+        if run >= n:
+            return i
+    return None
+
+
+def count_falls(t: np.ndarray, z: np.ndarray, grasped: np.ndarray, speed: float) -> int:
+    if z.size < 2:
+        return 0
+    vz = np.diff(z) / np.maximum(np.diff(t), 1e-9)
+    falls, armed = 0, True
+    for i in range(vz.size):
+        if armed and vz[i] < -speed and not grasped[i + 1]:
+            falls += 1
+            armed = False
+        elif not armed and abs(vz[i]) < 0.02:
+            armed = True
+    return falls
+
+
+def detect_subtasks(log: dict, g: TaskGeometry) -> tuple[list[float | None], int]:
+    """(durations of the 8 sub-tasks, None where not done; number of falls)."""
+    t = np.asarray(log["t_s"], dtype=float)
+    n = t.size
+    if n == 0:
+        return [None] * 8, 0
+    dt = float(np.median(np.diff(t))) if n > 1 else 0.005
+    hold = max(1, int(round(g.hold_s / dt)))
+    grasped = np.asarray(log["grasped"], dtype=bool)
+    obj = np.stack([np.asarray(log[f"object_{a}"], dtype=float) for a in "xyz"], axis=1)
+    front = np.array(g.front_m)
+    d_front = np.linalg.norm(obj - front, axis=1)
+    on_z = lambda base: np.abs(obj[:, 2] - (base + g.object_half_z_m)) < 0.01  # noqa: E731
+    in_zone = lambda xy, half: ((np.abs(obj[:, 0] - xy[0]) < half[0])  # noqa: E731
+                                & (np.abs(obj[:, 1] - xy[1]) < half[1]))
+    on_scale = on_z(g.scale_top_z_m) & in_zone(g.scale_xy_m, (0.09, 0.09))
+    in_final = on_z(g.table_z_m) & in_zone(g.final_xy_m, g.zone_half_m)
+    weighed = np.abs(np.asarray(log["scale_kg"], dtype=float) - g.object_mass_kg) \
+        < 0.05 * g.object_mass_kg
+    palms = [np.stack([np.asarray(log[f"x_{s}_{a}"], dtype=float) for a in "xyz"], axis=1)
+             for s in ("left", "right")]
+    at_rest = np.ones(n, dtype=bool)
+    for k in range(2):
+        at_rest &= np.linalg.norm(palms[k] - np.array(g.rest_palms_m[k]), axis=1) < g.rest_tol_m
+
+    ends: list[int | None] = []
+    i = 0
+    ends.append(_sustained(grasped, 0, hold))
+    steps = [
+        lambda s: _sustained(grasped & (d_front < g.front_tol_m), s, 1),
+        None,  # screws: cumulative hold near the front
+        lambda s: _sustained(on_scale, s, hold),
+        lambda s: _sustained(~grasped & weighed, s, hold),
+        lambda s: _sustained(grasped, s, hold),
+        lambda s: _sustained(~grasped & in_final, s, hold),
+        lambda s: _sustained(at_rest, s, 1),
+    ]
+    for k, rule in enumerate(steps, start=2):
+        prev = ends[-1]
+        if prev is None:
+            ends.append(None)
+            continue
+        if k == 3:
+            near = grasped & (d_front < g.screw_zone_m)
+            need = int(round(g.screwing_s / dt))
+            cum = np.cumsum(near[prev + 1:])
+            hit = np.nonzero(cum >= need)[0]
+            ends.append(prev + 1 + int(hit[0]) if hit.size else None)
+        else:
+            ends.append(rule(prev + 1))
+    durations: list[float | None] = []
+    t_prev = t[0]
+    for e in ends:
+        if e is None:
+            durations.append(None)
+        else:
+            durations.append(float(t[e] - t_prev))
+            t_prev = t[e]
+    falls = count_falls(t, obj[:, 2], grasped, g.fall_speed_m_s)
+    del i
+    return durations, falls
+
+
+def current_subtask(durations: list[float | None], t_s: np.ndarray) -> np.ndarray:
+    """Per-tick index (1-8) of the sub-task being worked on (9 once all are done)."""
+    out = np.full(t_s.size, 1, dtype=np.int64)
+    t_end = float(t_s[0]) if t_s.size else 0.0
+    for k, d in enumerate(durations, start=1):
+        if d is None:
+            break
+        t_end += d
+        out[t_s > t_end] = k + 1
+    return out
