@@ -53,11 +53,11 @@ class SimParams:
     table_height_m: float = _f(0.10, lo=-2.0, hi=2.0,
                                doc="table top z (palm centre at the 0.15 m floor reaches the "
                                "object's centre)", src=OURS)
-    object_start_xy_m: tuple = _f((-0.68, 0.66), lo=-3.0, hi=3.0, length=2,
+    object_start_xy_m: tuple = _f((-0.68, 0.70), lo=-3.0, hi=3.0, length=2,
                                   doc="object start, on the person's left", src=OURS)
     scale_xy_m: tuple = _f((-0.66, 0.45), lo=-3.0, hi=3.0, length=2,
                            doc="weighing scale, in front of the person", src=OURS)
-    final_xy_m: tuple = _f((-0.68, 0.24), lo=-3.0, hi=3.0, length=2,
+    final_xy_m: tuple = _f((-0.68, 0.20), lo=-3.0, hi=3.0, length=2,
                            doc="final zone, on the person's right", src=OURS)
     front_position_m: tuple = _f((-0.65, 0.45, 0.32), lo=-3.0, hi=3.0, length=3,
                                  doc="where the object is held for the screws", src=OURS)

@@ -54,7 +54,9 @@ def rest_palm_positions(p: Params) -> np.ndarray:
 
 def _columns() -> list[str]:
     cols = ["t_s", "grasped", "coordinated", "input_valid", "object_x", "object_y", "object_z",
-            "object_qw", "object_qx", "object_qy", "object_qz", "scale_kg"]
+            "object_qw", "object_qx", "object_qy", "object_qz", "scale_kg", "screws_done",
+            "hand_force_x", "hand_force_y", "hand_force_z", "hand_torque_x", "hand_torque_y",
+            "hand_torque_z"]
     for s in SIDE_NAMES:
         cols += [f"force_meas_{s}_n", f"force_des_{s}_n"]
         for name in ("x", "xd", "vd", "zo", "v"):
@@ -116,6 +118,7 @@ class ClosedLoop:
         self.mode = "individual"
         self.telemetry: Telemetry | None = None
         self.tick_count = 0
+        self.hand = (np.zeros(3), np.zeros(3))
 
     # ------------------------------------------------------------------
 
@@ -157,6 +160,11 @@ class ClosedLoop:
         foot = np.where(np.isfinite(foot), foot, 0.0)
         for i, pf in enumerate(tw.platforms):
             pf.apply_foot(foot[i])
+        hands = getattr(self.operator, "hands", None)
+        if hands is not None and tw.has_object:
+            hf, ht = hands()
+            tw.apply_object_wrench(np.nan_to_num(hf), np.nan_to_num(ht))
+            self.hand = (hf, ht)
         self._log(obs, arms, cmd, tel, foot)
         tw.step_physics()
         self.telemetry = tel
@@ -178,6 +186,9 @@ class ClosedLoop:
             row[ix["object_x"]:ix["object_x"] + 3] = pos
             row[ix["object_qw"]:ix["object_qw"] + 4] = quat
         row[ix["scale_kg"]] = self.twin.scale_reading_kg()
+        row[ix["screws_done"]] = getattr(self.operator, "screws_done", 0)
+        row[ix["hand_force_x"]:ix["hand_force_x"] + 3] = self.hand[0]
+        row[ix["hand_torque_x"]:ix["hand_torque_x"] + 3] = self.hand[1]
         for i, s in enumerate(SIDE_NAMES):
             row[ix[f"force_meas_{s}_n"]] = tel.force_normal_meas_n[i]
             row[ix[f"force_des_{s}_n"]] = tel.force_normal_des_n[i]
@@ -204,4 +215,6 @@ class ClosedLoop:
             if progress is not None and k % 200 == 0:
                 progress(self.tick_count, self.n_ticks)
             if until is not None and until(self):
+                break
+            if getattr(self.operator, "done", False):
                 break

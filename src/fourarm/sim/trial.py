@@ -18,13 +18,11 @@ from pathlib import Path
 import numpy as np
 
 from fourarm import __version__
-from fourarm.errors import ConfigError, SimulationError
+from fourarm.errors import SimulationError
 from fourarm.params import STRATEGIES, Params, params_to_toml
 from fourarm.sim.loop import ClosedLoop
 from fourarm.task.metrics import trial_metrics
 from fourarm.task.monitor import current_subtask, detect_subtasks, geometry_from_params
-
-OPERATORS = ("default", "scripted")
 
 
 @dataclass
@@ -37,12 +35,18 @@ class TrialResult:
     wall_s: float
 
 
-def make_operator(name: str, p: Params):
+def make_operator(name, p: Params, seed: int = 0):
+    """'scripted' (test driver), 'default' (the typical virtual participant), a TOML file of
+    participant parameters, or a ParticipantParams."""
+    from fourarm.operator.participant import VirtualParticipant
+    from fourarm.operator.population import ParticipantParams, load_participant
     from fourarm.operator.scripted import ScriptedOperator
 
-    if name in OPERATORS:
+    if isinstance(name, ParticipantParams):
+        return VirtualParticipant(name, p, seed)
+    if name == "scripted":
         return ScriptedOperator(p)
-    raise ConfigError(f"--participant {name!r}: expected one of {', '.join(OPERATORS)}")
+    return VirtualParticipant(load_participant(name), p, seed)
 
 
 def _progress_bar(label: str):
@@ -64,12 +68,15 @@ def run_trial(p: Params, seed: int = 0, participant: str = "default",
               max_time_s: float = 300.0, progress: bool = False, frame_callback=None,
               frame_every: int = 0) -> TrialResult:
     """Run one trial; stop at ``max_time_s`` or when the 8 sub-tasks are done."""
-    op = make_operator(participant, p)
+    op = make_operator(participant, p, seed)
     loop = ClosedLoop(p, op, seed=seed, max_time_s=max_time_s)
+    participant = getattr(op, "name", str(participant))
     show = _progress_bar(f"{p.strategy:>3}") if progress else None
     t0 = time.perf_counter()
     for k in range(loop.n_ticks):
         loop.tick()
+        if getattr(op, "done", False):
+            break
         if frame_callback is not None and frame_every and k % frame_every == 0:
             frame_callback(loop)
         if show and k % 400 == 0:
@@ -83,6 +90,8 @@ def run_trial(p: Params, seed: int = 0, participant: str = "default",
     log["subtask"] = current_subtask(durations, log["t_s"])
     m = {"strategy": p.strategy, "participant": participant, "seed": seed}
     m.update(trial_metrics(durations, falls, log))
+    if hasattr(op, "workload_proxies"):
+        m["workload_proxies"] = op.workload_proxies()
     m["wall_time_s"] = wall
     return TrialResult(p, seed, participant, log, m, wall)
 

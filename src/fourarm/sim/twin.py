@@ -256,6 +256,11 @@ class DigitalTwin:
         """The scale's display: normal force on its plate divided by g."""
         return float(self.data.sensordata[self.scale_adr]) / GRAVITY_M_S2
 
+    def apply_object_wrench(self, force_n: np.ndarray, torque_nm: np.ndarray) -> None:
+        """The hands' wrench on the object (world frame, at its centre of mass)."""
+        self.data.xfrc_applied[self.object_body, :3] = force_n
+        self.data.xfrc_applied[self.object_body, 3:] = torque_nm
+
     def place_object(self, pos: np.ndarray, quat_wxyz=(1.0, 0.0, 0.0, 0.0)) -> None:
         a = self.object_qadr
         self.data.qpos[a:a + 3] = pos

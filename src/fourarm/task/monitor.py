@@ -6,9 +6,10 @@ after k - 1 has):
 
 1. reach and grasp: grasped (eq. 12) continuously for ``hold_s``.
 2. lift and bring in front: grasped, object centre within ``front_tol_m`` of the front position.
-3. screws: object held (grasped) within ``screw_zone_m`` of the front position for a total of
-   ``screwing_s`` (four screws; reference-data §5b: 10-20 s each, we take 10 s). Without a
-   model of the hands this is the time the hands would need, not a screw count.
+3. screws: the hands report four screws done (log column ``screws_done``); for a log without
+   hands (scripted operator, real logs without that column) the object held (grasped) within
+   ``screw_zone_m`` of the front position for a total of ``screwing_s`` (four screws at 10 s,
+   reference-data §5b) counts instead.
 4. on the scale: object resting on the scale plate (centre within the plate, height within
    1 cm of resting on it).
 5. break the grasp and weigh: not grasped, and the scale reads the object's mass within 5 %
@@ -33,6 +34,7 @@ class TaskGeometry:
     front_m: tuple
     scale_xy_m: tuple
     scale_top_z_m: float
+    scale_half_m: tuple
     final_xy_m: tuple
     table_z_m: float
     object_half_z_m: float
@@ -54,7 +56,8 @@ def geometry_from_params(p) -> TaskGeometry:
     s = p.sim
     return TaskGeometry(
         front_m=tuple(s.front_position_m), scale_xy_m=tuple(s.scale_xy_m),
-        scale_top_z_m=s.table_height_m + 2 * SCALE_HALF_M[2], final_xy_m=tuple(s.final_xy_m),
+        scale_top_z_m=s.table_height_m + 2 * SCALE_HALF_M[2],
+        scale_half_m=tuple(SCALE_HALF_M[:2]), final_xy_m=tuple(s.final_xy_m),
         table_z_m=s.table_height_m, object_half_z_m=s.object_half_size_m[2],
         object_mass_kg=s.object_mass_kg,
         rest_palms_m=tuple(map(tuple, rest_palm_positions(p))))
@@ -99,7 +102,7 @@ def detect_subtasks(log: dict, g: TaskGeometry) -> tuple[list[float | None], int
     on_z = lambda base: np.abs(obj[:, 2] - (base + g.object_half_z_m)) < 0.01  # noqa: E731
     in_zone = lambda xy, half: ((np.abs(obj[:, 0] - xy[0]) < half[0])  # noqa: E731
                                 & (np.abs(obj[:, 1] - xy[1]) < half[1]))
-    on_scale = on_z(g.scale_top_z_m) & in_zone(g.scale_xy_m, (0.09, 0.09))
+    on_scale = on_z(g.scale_top_z_m) & in_zone(g.scale_xy_m, g.scale_half_m)
     in_final = on_z(g.table_z_m) & in_zone(g.final_xy_m, g.zone_half_m)
     weighed = np.abs(np.asarray(log["scale_kg"], dtype=float) - g.object_mass_kg) \
         < 0.05 * g.object_mass_kg
@@ -126,7 +129,10 @@ def detect_subtasks(log: dict, g: TaskGeometry) -> tuple[list[float | None], int
         if prev is None:
             ends.append(None)
             continue
-        if k == 3:
+        if k == 3 and "screws_done" in log and np.asarray(log["screws_done"]).max() > 0:
+            hit = np.nonzero(np.asarray(log["screws_done"])[prev + 1:] >= 4)[0]
+            ends.append(prev + 1 + int(hit[0]) if hit.size else None)
+        elif k == 3:
             near = grasped & (d_front < g.screw_zone_m)
             need = int(round(g.screwing_s / dt))
             cum = np.cumsum(near[prev + 1:])
