@@ -182,6 +182,7 @@ class VirtualParticipant:
         return fitts_time(distance, 0.02, self.pp.fitts_a_s, self.pp.fitts_b_s_per_bit) * 2.0
 
     def _advance(self, t):
+        self.correction[:] = 0.0  # each sub-movement is planned afresh from what is seen
         self.step += 1
         self.step_t0 = t
         self.wait_until = t + self.pp.reaction_time_s
@@ -205,6 +206,11 @@ class VirtualParticipant:
             self._last_mode = mode
         coordinated = mode in ("coordinated", "released") and self.coordinates_after_grasp
         self._update_slip(palms, obj)
+        kind0 = self.steps[min(self.step, len(self.steps) - 1)][0]
+        if mode == "released" and kind0 != "release":
+            # the display shows the grasp lost while I meant to hold it: close with yaw
+            self.squeeze_yaw = min(self.squeeze_yaw + math.radians(20.0) * self.dt,
+                                   self.yaw_lim)
         kind, arg = self.steps[min(self.step, len(self.steps) - 1)]
         self.hand_force[:] = 0.0
         self.hand_torque[:] = 0.0
@@ -296,6 +302,7 @@ class VirtualParticipant:
             self.step_t0 = t
             self.palm_plan = [None, None]
             self.obj_plan = None
+            self.correction[:] = 0.0
             return palms.copy()
         if self.obj_plan is None or np.linalg.norm(self.obj_plan.xf - goal) > 1e-6:
             d = float(np.linalg.norm(goal - obj))
@@ -368,7 +375,8 @@ class VirtualParticipant:
         holding = kind in ("carry", "screws") and self.obj_plan is not None
         if holding and self.slip_rate < -0.01:  # seen slipping: squeeze harder
             self.squeeze_m = min(self.squeeze_m + 0.04 * self.dt, 0.12)
-            self.squeeze_yaw = min(self.squeeze_yaw + math.radians(10.0) * self.dt, 1.0)
+            self.squeeze_yaw = min(self.squeeze_yaw + math.radians(10.0) * self.dt,
+                                   self.yaw_lim)
         elif holding:  # effort economy: relax slowly while stable
             self.squeeze_m = max(self.squeeze_m - 0.002 * self.dt, 0.015)
             self.squeeze_yaw = max(self.squeeze_yaw - math.radians(0.3) * self.dt, 0.0)
@@ -385,9 +393,17 @@ class VirtualParticipant:
                 self.center_xi = self.proprio.buffer[0][0][j].copy() if self.proprio.buffer \
                     else np.zeros(5)
                 self.center_xi[3:] = 0.0
+                self._center_xi0 = self.center_xi.copy()
+                self._obj0 = obj.copy()
             goal = self.obj_plan.at(t) if self.obj_plan is not None else obj
             err = goal - obj
             step = (1.0 + 2.0 * k) * self.dt * err
+            # how far the foot has led the object since the grasp (what the person knows of its
+            # own foot through the learned map): do not push further while the object lags
+            dxi = self.center_xi - self._center_xi0
+            led = np.array((dxi[1] * self.Yc[0, 1], dxi[0] * self.Yc[1, 0],
+                            dxi[2] * self.Yc[2, 2])) - (obj - self._obj0)
+            step = np.where(np.sign(step) == np.sign(led), step * (np.abs(led) < 0.04), step)
             self.center_xi[0] += step[1] / self.Yc[1, 0]
             self.center_xi[1] += step[0] / self.Yc[0, 1]
             self.center_xi[2] += step[2] / self.Yc[2, 2]
@@ -396,10 +412,13 @@ class VirtualParticipant:
             xi = np.zeros((2, 5))
             xi[j] = self.center_xi
             gain_yaw = self.Yc[3, 4]
-            if open_grasp:
-                xi[j, 4] = -(self.yaw_dz + 0.2 / gain_yaw)
+            sign = 1.0 if j == RIGHT else -1.0  # positive squeeze = internal rotation
+            if open_grasp:  # open as fast as the mapping allows
+                xi[j, 4] = -sign * (self.yaw_dz + self.p.mapping.robot_range_squeeze_m_s
+                                    / gain_yaw)
             else:
-                xi[j, 4] = self.yaw_dz + self.squeeze_yaw * 0.0 + self.squeeze_yaw
+                xi[j, 4] = sign * (self.yaw_dz + self.squeeze_yaw) if self.squeeze_yaw > 0 \
+                    else 0.0
             xi[j, 3] = self._roll_for(roll_rate, j)
             # the other foot keeps moving with the first for a while (§5.1)
             o = 1 - j
@@ -422,7 +441,7 @@ class VirtualParticipant:
         elif self.steps[min(self.step, len(self.steps) - 1)][0] == "grasp" and \
                 self._grasp_stage != "approach":
             err[:, 1] = 0.0  # touching / squeezing: pressing along y is intended
-        self.correction += 0.5 * k * self.dt * err
+        self.correction += 1.5 * k * self.dt * err
         self.correction = np.clip(self.correction, -0.05, 0.05)
         goal = targets + self.correction
         lagged = self.lag.push(goal[nd].copy())
