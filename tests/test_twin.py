@@ -78,6 +78,7 @@ def test_object_on_the_scale_reads_its_mass():
     loop.twin.forward()
     loop.run()
     assert loop.twin.scale_reading_kg() == pytest.approx(0.525, rel=0.01)
+    assert loop.twin.scale_raw_kg() == pytest.approx(0.525, rel=0.01)
 
 
 def _squeeze(force_n: float, seconds: float):

@@ -43,6 +43,7 @@ from fourarm.sim.model import SCALE_HALF_M, SCREW_ANGLES_DEG
 
 LEFT, RIGHT = 0, 1
 VISUAL_NOISE_M = 0.001
+GRASP_ABOVE_CENTRE_M = 0.015  # palms a little above the object's centre: edges clear supports
 
 
 class _Plan:
@@ -138,6 +139,7 @@ class VirtualParticipant:
         self._stage_t0 = 0.0
         self._anchor = np.zeros(3)
         self._via = np.zeros((2, 3))
+        self._extent_y = float(self.h[1])
 
     # ------------------------------------------------------------ perception
 
@@ -159,7 +161,10 @@ class VirtualParticipant:
         return math.atan2(r02, r22)
 
     def _gaps(self, palms, obj):
-        return (palms[LEFT][1] - (obj[1] + self.h[1]), (obj[1] - self.h[1]) - palms[RIGHT][1])
+        """Seen gaps between each palm and the object along y (its extent along y from the
+        seen orientation: a box turned on the table is wider than its grasp faces)."""
+        ext = self._extent_y
+        return (palms[LEFT][1] - (obj[1] + ext), (obj[1] - ext) - palms[RIGHT][1])
 
     # ------------------------------------------------------------ goals
 
@@ -187,6 +192,7 @@ class VirtualParticipant:
         self.step_t0 = t
         self.wait_until = t + self.pp.reaction_time_s
         self.obj_plan = None
+        self._final_goal = None
         self.palm_plan = [None, None]
         self.stable_s = 0.0
         self.contact_s = 0.0
@@ -198,6 +204,9 @@ class VirtualParticipant:
     def act(self, percept, rng) -> np.ndarray:
         t = percept.t_s
         palms, obj, quat, scale, mode = self._see(percept)
+        w, x, y, z = quat
+        row_y = np.array((2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)))
+        self._extent_y = float(np.abs(row_y) @ self.h)
         if mode != self._last_mode:
             self.mode_switches += 1
             if mode == "coordinated" and self._last_mode == "individual":
@@ -210,7 +219,7 @@ class VirtualParticipant:
         if mode == "released" and kind0 != "release":
             # the display shows the grasp lost while I meant to hold it: close with yaw
             self.squeeze_yaw = min(self.squeeze_yaw + math.radians(20.0) * self.dt,
-                                   self.yaw_lim)
+                                   1.5 * self.yaw_lim)
         kind, arg = self.steps[min(self.step, len(self.steps) - 1)]
         self.hand_force[:] = 0.0
         self.hand_torque[:] = 0.0
@@ -265,11 +274,16 @@ class VirtualParticipant:
             self._via = via
             self._grasp_stage = "approach"
             self.squeeze_m = max(self.squeeze_m, 0.02)
+        if mode == "released" and self.coordinates_after_grasp:
+            # the robots are still coordinated: the centre servo closes in, yaw squeezes
+            self.squeeze_yaw = min(self.squeeze_yaw + math.radians(10.0) * self.dt,
+                                   1.5 * self.yaw_lim)
+            return palms.copy()
         if self._grasp_stage == "approach":
             if all(p.done(t) for p in self.palm_plan):
                 self._grasp_stage, self._stage_t0 = "touch", t
                 self._anchor = obj.copy()
-                self._anchor[2] = max(obj[2], self.min_z)
+                self._anchor[2] = max(obj[2] + GRASP_ABOVE_CENTRE_M, self.min_z)
             targets = np.empty((2, 3))
             for i in (LEFT, RIGHT):
                 pl = self.palm_plan[i]
@@ -304,11 +318,21 @@ class VirtualParticipant:
             self.obj_plan = None
             self.correction[:] = 0.0
             return palms.copy()
-        if self.obj_plan is None or np.linalg.norm(self.obj_plan.xf - goal) > 1e-6:
+        far = float(np.linalg.norm((goal - obj)[:2])) > 0.05
+        last = getattr(self, "_final_goal", None)
+        if self.obj_plan is None or last is None or np.linalg.norm(last - goal) > 1e-6:
+            # from a support, lift first, then move across (how people carry)
+            self._final_goal = goal.copy()
+            first = obj + (0, 0, 0.08) if far and obj[2] < goal[2] + 0.03 else goal
+            d = float(np.linalg.norm(first - obj))
+            self.obj_plan = _Plan(obj, first, t, self._move_time(d) + 0.5)
+        elif self.obj_plan.done(t) and np.linalg.norm(self.obj_plan.xf - goal) > 1e-6 and \
+                np.linalg.norm(obj - self.obj_plan.xf) < 0.03:
             d = float(np.linalg.norm(goal - obj))
-            self.obj_plan = _Plan(obj, goal, t, self._move_time(d) + 0.5)
+            self.obj_plan = _Plan(self.obj_plan.xf, goal, t, self._move_time(d) + 0.5)
         target = self.obj_plan.at(t)
-        if self.obj_plan.done(t) and np.linalg.norm(obj - goal) < 0.02:
+        if self.obj_plan.done(t) and np.linalg.norm(self.obj_plan.xf - goal) < 1e-6 and \
+                np.linalg.norm(obj - goal) < 0.02:
             self.stable_s += self.dt
             if self.stable_s > 0.3:
                 self._advance(t)
@@ -333,6 +357,10 @@ class VirtualParticipant:
         if self.screw_left_s <= 0:
             lo, hi = self.pp.screw_time_s
             self.screw_left_s = float(self.rng.uniform(lo, hi))
+            # anticipatory grip: people raise the grip force before a self-generated load
+            # (Flanagan & Wing 1993); here, whatever the feet squeeze with
+            self.squeeze_m = min(self.squeeze_m + 0.02, 0.12)
+            self.squeeze_yaw = min(self.squeeze_yaw + math.radians(4.0), 1.5 * self.yaw_lim)
         # the hands work the screw: alternating key torque about the screw axis, a push in
         axis = np.array((math.sin(angle - want), 0.0, math.cos(angle - want)))
         phase = 2 * math.pi * 1.0 * t
@@ -353,7 +381,10 @@ class VirtualParticipant:
             return self._hold_targets(palms, obj), True
         if mode == "fetching":
             return palms.copy(), False
-        opened = np.array((obj + (0, self.h[1] + 0.09, 0), obj - (0, self.h[1] + 0.09, 0)))
+        # open, and keep opening further while the palms do not come off (against whatever
+        # holds them on the object)
+        wide = self.h[1] + min(0.09 + 0.05 * max(t - self.step_t0 - 1.0, 0.0), 0.25)
+        opened = np.array((obj + (0, wide, 0), obj - (0, wide, 0)))
         opened[:, 2] = palms[:, 2]
         if gl > 0.03 and gr > 0.03:
             self._advance(t)
@@ -376,7 +407,7 @@ class VirtualParticipant:
         if holding and self.slip_rate < -0.01:  # seen slipping: squeeze harder
             self.squeeze_m = min(self.squeeze_m + 0.04 * self.dt, 0.12)
             self.squeeze_yaw = min(self.squeeze_yaw + math.radians(10.0) * self.dt,
-                                   self.yaw_lim)
+                                   1.5 * self.yaw_lim)
         elif holding:  # effort economy: relax slowly while stable
             self.squeeze_m = max(self.squeeze_m - 0.002 * self.dt, 0.015)
             self.squeeze_yaw = max(self.squeeze_yaw - math.radians(0.3) * self.dt, 0.0)
@@ -394,15 +425,21 @@ class VirtualParticipant:
                     else np.zeros(5)
                 self.center_xi[3:] = 0.0
                 self._center_xi0 = self.center_xi.copy()
-                self._obj0 = obj.copy()
-            goal = self.obj_plan.at(t) if self.obj_plan is not None else obj
-            err = goal - obj
+                self._obj0 = palms.mean(axis=0)
+            kind = self.steps[min(self.step, len(self.steps) - 1)][0]
+            centre = palms.mean(axis=0)
+            if kind == "grasp":  # (re)grasp while coordinated: bring the palms around it
+                err = obj - centre
+                err[2] = max(obj[2], self.min_z) - centre[2]
+            else:
+                goal = self.obj_plan.at(t) if self.obj_plan is not None else obj
+                err = goal - obj
             step = (1.0 + 2.0 * k) * self.dt * err
-            # how far the foot has led the object since the grasp (what the person knows of its
-            # own foot through the learned map): do not push further while the object lags
+            # how far the foot has led the palms since the grasp (through the learned map):
+            # do not push further while the robots lag behind the foot
             dxi = self.center_xi - self._center_xi0
             led = np.array((dxi[1] * self.Yc[0, 1], dxi[0] * self.Yc[1, 0],
-                            dxi[2] * self.Yc[2, 2])) - (obj - self._obj0)
+                            dxi[2] * self.Yc[2, 2])) - (centre - self._obj0)
             step = np.where(np.sign(step) == np.sign(led), step * (np.abs(led) < 0.04), step)
             self.center_xi[0] += step[1] / self.Yc[1, 0]
             self.center_xi[1] += step[0] / self.Yc[0, 1]
@@ -471,7 +508,9 @@ class VirtualParticipant:
             internal = self.yaw_lim
             external = 2.0 * self.yaw_lim
             lo, hi = (-external, internal) if i == RIGHT else (-internal, external)
-            eq[4] = min(max(eq[4], lo), hi)
+            # the command may aim past the range (pushing at the end stop): the passive
+            # stiffening below resists; keep it within 10 deg beyond
+            eq[4] = min(max(eq[4], lo - math.radians(10.0)), hi + math.radians(10.0))
             k = self.k0 * (1.0 + self.pp.stiffness_gain_at_mvc * self.activation[i])
             k = np.minimum(k, (2500.0, 2500.0, 60.0, 40.0, 25.0) * np.array(
                 1.0 + self.pp.stiffness_gain_at_mvc))

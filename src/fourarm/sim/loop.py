@@ -167,6 +167,7 @@ class ClosedLoop:
             self.hand = (hf, ht)
         self._log(obs, arms, cmd, tel, foot)
         tw.step_physics()
+        tw.update_scale(self.dt)
         self.telemetry = tel
         self.tick_count += 1
         return tel

@@ -39,7 +39,7 @@ PLATFORM_JOINTS = ("y", "x", "pitch", "roll", "yaw")  # chain order (reference-d
 XI_TO_CHAIN = (1, 0, 2, 3, 4)
 PLATFORM_MASSES_KG = (3.0, 2.0, 1.0, 0.5, 0.8)  # carriage y, carriage x, cradle, roll, foot plate
 FOOT_SPACING_M = 0.5  # initial distance between the feet (§3.1)
-SCALE_HALF_M = (0.07, 0.07, 0.01)
+SCALE_HALF_M = (0.09, 0.07, 0.01)
 SCREW_ANGLES_DEG = (0.0, 35.0, 70.0, -40.0)  # the four inserts at different angles (Figure 5)
 
 
@@ -207,12 +207,12 @@ def build_mjcf(p: Params, *, with_object: bool = True, extra_bodies: str = "") -
     <body name="scale" pos="{sx} {sy} {th + SCALE_HALF_M[2]:.4g}">
       <geom name="scale" type="box" size="{_v(SCALE_HALF_M)}" rgba=".8 .8 .85 1" contype="1"
             conaffinity="0" friction="0.6 0.005 0.0001"/>
-      <site name="scale_plate" type="box" size="{SCALE_HALF_M[0]} {SCALE_HALF_M[1]} 0.006"
+      <site name="scale_plate" type="box" size="{SCALE_HALF_M[0] + 0.01} {SCALE_HALF_M[1] + 0.01} 0.006"
             pos="0 0 {SCALE_HALF_M[2]}" rgba="0 0 0 0"/>
     </body>
-    <geom name="start_zone" type="box" size="0.11 0.07 0.0005" pos="{ox} {oy} {th + 0.0005:.4g}"
+    <geom name="start_zone" type="box" size="0.11 0.07 0.0005" pos="{ox} {oy} {th + 0.0015:.4g}"
           rgba=".2 .8 .2 .4" contype="0" conaffinity="0"/>
-    <geom name="final_zone" type="box" size="0.11 0.07 0.0005" pos="{fx} {fy} {th + 0.0005:.4g}"
+    <geom name="final_zone" type="box" size="0.11 0.07 0.0005" pos="{fx} {fy} {th + 0.0015:.4g}"
           rgba=".8 .2 .2 .4" contype="0" conaffinity="0"/>
     {_arm_xml("left", p)}
     {_arm_xml("right", p)}

@@ -20,6 +20,7 @@ from fourarm.sim.kinematics import TORQUE_LIMITS_NM
 from fourarm.sim.model import PLATFORM_JOINTS, SIDES, XI_TO_CHAIN, build_mjcf
 
 GRAVITY_M_S2 = 9.81
+SCALE_DISPLAY_TAU_S = 0.2  # display filter of the weighing scale (ours)
 
 
 def _mat_to_quat(mat9: np.ndarray) -> np.ndarray:
@@ -208,6 +209,7 @@ class DigitalTwin:
             self.object_body = self.model.body("object").id
             self.object_qadr = self.model.jnt_qposadr[self.model.joint("object").id]
         self.scale_adr = self.model.sensor_adr[self.model.sensor("scale").id]
+        self._scale_display = 0.0
         self.t0 = 0.0
 
     @property
@@ -252,9 +254,19 @@ class DigitalTwin:
         d = self.data
         return d.xpos[self.object_body].copy(), d.xquat[self.object_body].copy()
 
-    def scale_reading_kg(self) -> float:
-        """The scale's display: normal force on its plate divided by g."""
+    def scale_raw_kg(self) -> float:
+        """Normal force on the scale plate divided by g (instantaneous, flickers as contact
+        points come and go)."""
         return float(self.data.sensordata[self.scale_adr]) / GRAVITY_M_S2
+
+    def update_scale(self, dt_s: float) -> None:
+        """Advance the scale's display filter (first order, ``SCALE_DISPLAY_TAU_S``)."""
+        a = dt_s / (SCALE_DISPLAY_TAU_S + dt_s)
+        self._scale_display += a * (self.scale_raw_kg() - self._scale_display)
+
+    def scale_reading_kg(self) -> float:
+        """The scale's display: the filtered reading, as a kitchen/lab scale shows it."""
+        return self._scale_display
 
     def apply_object_wrench(self, force_n: np.ndarray, torque_nm: np.ndarray) -> None:
         """The hands' wrench on the object (world frame, at its centre of mass)."""

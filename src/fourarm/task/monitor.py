@@ -18,8 +18,8 @@ after k - 1 has):
 7. move to the final zone and release: not grasped, object resting in the final zone.
 8. robots back: both palms within ``rest_tol_m`` of their rest positions.
 
-Falls: each time the object, not grasped, moves down faster than ``fall_speed_m_s`` (it drops
-rather than being placed), counted once per drop (re-armed when it is at rest again).
+Falls: each time the object, not grasped, moves down faster than ``fall_speed_m_s`` and comes
+to rest more than 2 cm lower (it dropped rather than being placed), counted once per drop.
 """
 
 from __future__ import annotations
@@ -73,17 +73,28 @@ def _sustained(cond: np.ndarray, start: int, n: int) -> int | None:
     return None
 
 
-def count_falls(t: np.ndarray, z: np.ndarray, grasped: np.ndarray, speed: float) -> int:
+def count_falls(t: np.ndarray, z: np.ndarray, grasped: np.ndarray, speed: float,
+                min_drop_m: float = 0.02) -> int:
+    """Drops: the object, not grasped, moving down faster than ``speed`` starts an event; the
+    event ends when it is at rest again (|v_z| < 0.02 m/s for 0.1 s) and counts as one fall if
+    it went down by more than ``min_drop_m`` in all (a placement is slow, a slip that the palms
+    catch at once is short)."""
     if z.size < 2:
         return 0
-    vz = np.diff(z) / np.maximum(np.diff(t), 1e-9)
-    falls, armed = 0, True
+    dt = np.maximum(np.diff(t), 1e-9)
+    vz = np.diff(z) / dt
+    rest_n = max(1, int(round(0.1 / float(np.median(dt)))))
+    falls, in_event, z_start, still = 0, False, 0.0, 0
     for i in range(vz.size):
-        if armed and vz[i] < -speed and not grasped[i + 1]:
-            falls += 1
-            armed = False
-        elif not armed and abs(vz[i]) < 0.02:
-            armed = True
+        if not in_event:
+            if vz[i] < -speed and not grasped[i + 1]:
+                in_event, z_start, still = True, float(z[i]), 0
+        else:
+            still = still + 1 if abs(vz[i]) < 0.02 else 0
+            if still >= rest_n or i == vz.size - 1:
+                if z_start - float(z[i + 1]) > min_drop_m:
+                    falls += 1
+                in_event = False
     return falls
 
 
