@@ -498,8 +498,10 @@ class VirtualParticipant:
 
     def _legs(self, percept, xi_eq) -> np.ndarray:
         """Leg impedances around xi_eq, bounded by fatigue-limited capacity, with noise."""
+        # felt pose and rendered torque reach planning late; the intrinsic stiffness below acts
+        # on the current pose (mechanics, no delay)
         self.proprio.push((percept.xi.copy(), percept.xi_dot.copy(),
-                           percept.tau_rendered.copy()))  # intrinsic stiffness acts on the current pose (mechanics, no delay)
+                           percept.tau_rendered.copy()))
         xi, xid = percept.xi, percept.xi_dot
         out = np.zeros((2, 5))
         for i in (LEFT, RIGHT):

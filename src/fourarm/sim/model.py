@@ -207,7 +207,8 @@ def build_mjcf(p: Params, *, with_object: bool = True, extra_bodies: str = "") -
     <body name="scale" pos="{sx} {sy} {th + SCALE_HALF_M[2]:.4g}">
       <geom name="scale" type="box" size="{_v(SCALE_HALF_M)}" rgba=".8 .8 .85 1" contype="1"
             conaffinity="0" friction="0.6 0.005 0.0001"/>
-      <site name="scale_plate" type="box" size="{SCALE_HALF_M[0] + 0.01} {SCALE_HALF_M[1] + 0.01} 0.006"
+      <site name="scale_plate" type="box"
+            size="{SCALE_HALF_M[0] + 0.01} {SCALE_HALF_M[1] + 0.01} 0.006"
             pos="0 0 {SCALE_HALF_M[2]}" rgba="0 0 0 0"/>
     </body>
     <geom name="start_zone" type="box" size="0.11 0.07 0.0005" pos="{ox} {oy} {th + 0.0015:.4g}"
