@@ -209,18 +209,35 @@ def run_trial_to_dir(p: Params, out: Path, seed: int = 0, participant: str = "de
     return result
 
 
-def run_demo(out: Path, seed: int = 0, max_time_s: float = 300.0, progress: bool = True):
-    """All four strategies for the default participant; a comparison table; files in out/."""
+def _demo_one(args):
     from fourarm.params import load_params
 
-    rows = []
-    for s in STRATEGIES:
-        p = load_params(strategy=s)
-        r = run_trial_to_dir(p, Path(out) / s.replace("+", "F"), seed=seed,
-                             max_time_s=max_time_s, progress=progress)
-        rows.append(r.metrics)
-    print(format_table(rows))
-    return rows
+    strategy, out, seed, max_time_s = args
+    p = load_params(strategy=strategy)
+    return run_trial_to_dir(p, Path(out) / strategy.replace("+", "F"), seed=seed,
+                            max_time_s=max_time_s).metrics
+
+
+def run_demo(out: Path, seed: int = 0, max_time_s: float = 300.0, progress: bool = True,
+             workers: int | None = None):
+    """All four strategies for the default virtual participant, in parallel processes; a
+    comparison table on the terminal; each trial's files under out/<strategy>/."""
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    workers = workers or min(len(STRATEGIES), os.cpu_count() or 1)
+    jobs = [(s, str(out), seed, max_time_s) for s in STRATEGIES]
+    rows: dict[str, dict] = {}
+    t0 = time.monotonic()
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        futures = {pool.submit(_demo_one, j): j[0] for j in jobs}
+        for f in as_completed(futures):
+            rows[futures[f]] = f.result()
+            if progress:
+                sys.stderr.write(f"  {futures[f]:>3} done ({len(rows)}/{len(jobs)}, "
+                                 f"{time.monotonic() - t0:.0f} s)\n")
+    ordered = [rows[s] for s in STRATEGIES]
+    print(format_table(ordered))
+    return ordered
 
 
 def format_table(rows: list[dict]) -> str:
@@ -228,13 +245,20 @@ def format_table(rows: list[dict]) -> str:
         return "-" if v is None else f"{v:.1f}"
 
     head = (f"{'strategy':>8} {'sub-tasks':>9} {'falls':>5} {'success':>7} {'time s':>7} "
-            f"{'F_L mean':>8} {'F_L std':>7} {'F_R mean':>8} {'F_R std':>7}")
+            f"{'F_L mean':>8} {'F_L std':>7} {'F_R mean':>8} {'F_R std':>7} "
+            f"{'effort*':>7} {'fatigue*':>8}")
     lines = [head, "-" * len(head)]
     for m in rows:
+        w = m.get("workload_proxies", {})
         lines.append(
             f"{m['strategy']:>8} {m['subtasks_completed']:>9d} {m['falls']:>5d} "
             f"{m['success']:>7.3f} {m['total_time_s']:>7.1f} "
             f"{fmt(m['force_mean_n']['left']):>8} {fmt(m['force_std_n']['left']):>7} "
-            f"{fmt(m['force_mean_n']['right']):>8} {fmt(m['force_std_n']['right']):>7}")
-    lines.append("Operator: the scripted test driver (not a model of a person); see README.")
+            f"{fmt(m['force_mean_n']['right']):>8} {fmt(m['force_std_n']['right']):>7} "
+            f"{w.get('foot_effort_integral_s', float('nan')):>7.1f} "
+            f"{w.get('peak_fatigue', float('nan')):>8.2f}")
+    who = rows[0]["participant"] if rows else "?"
+    lines.append(f"Participant: {who} (a virtual participant: a model of a person, not data). "
+                 "* workload proxies: integrated foot activation (s), peak fatigue (fraction of "
+                 "capacity lost).")
     return "\n".join(lines)

@@ -1,0 +1,61 @@
+"""End to end: the virtual participant does the 4A task on the twin (seed 0)."""
+
+import json
+
+import pyarrow.parquet as pq
+import pytest
+
+from fourarm.cli import main
+from fourarm.params import load_params
+from fourarm.sim.trial import run_trial
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("strategy", ["U+F", "C+F"])
+def test_force_assisted_strategies_complete_the_task(strategy):
+    r = run_trial(load_params(strategy=strategy), seed=0, participant="default")
+    m = r.metrics
+    assert m["subtasks_completed"] == 8
+    assert m["total_time_s"] < 300.0
+    assert 0.0 < m["success"] <= 1.0
+    for side in ("left", "right"):
+        assert m["force_mean_n"][side] > 20.0  # the robots hold ~F_T = 30 N
+
+
+@pytest.mark.parametrize("strategy", ["U", "U+F", "C", "C+F"])
+def test_every_strategy_writes_complete_files(tmp_path, strategy):
+    out = tmp_path / strategy
+    assert main(["run", "--strategy", strategy, "--max-time-s", "12", "--out", str(out),
+                 "--quiet"]) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    for key in ("strategy", "participant", "seed", "subtasks_completed", "subtask_times_s",
+                "efficiency", "falls", "total_time_s", "success", "force_mean_n",
+                "force_std_n"):
+        assert key in m
+    assert len(m["subtask_times_s"]) == 8 and len(m["efficiency"]) == 8
+    t = pq.read_table(out / "trial.parquet")
+    meta = t.schema.metadata
+    assert json.loads(meta[b"base_pose_world_left"]) == [0.0, 0.9, 0.0, 1.0, 0.0, 0.0, 0.0]
+    assert b"[arm]" in meta[b"fourarm.config_toml"]
+    cols = set(t.column_names)
+    for c in ("t_s", "subtask", "mode", "grasped", "coordinated", "force_meas_left_n",
+              "force_des_right_n", "x_left_x", "xd_right_z", "vd_left_y", "zo_right_x",
+              "q_left_7", "xi_right_5", "tau_d_left_1", "object_z"):
+        assert c in cols
+    assert t.num_rows == pytest.approx(12 / 0.005, abs=2)
+    assert (out / "forces.png").stat().st_size > 10_000
+
+
+def test_same_seed_same_metrics():
+    a = run_trial(load_params(strategy="U+F"), seed=4, max_time_s=10).metrics
+    b = run_trial(load_params(strategy="U+F"), seed=4, max_time_s=10).metrics
+    a.pop("wall_time_s"), b.pop("wall_time_s")
+    assert a == b
+
+
+def test_bad_cli_input_is_one_line(capsys):
+    assert main(["run", "--strategy", "U", "--participant", "/no/such.toml"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--participant" in err
+    with pytest.raises(SystemExit):
+        main(["run", "--strategy", "X"])

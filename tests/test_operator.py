@@ -1,0 +1,80 @@
+"""The virtual participant's pieces on their own, and its population."""
+
+import math
+
+import numpy as np
+import pytest
+
+from fourarm.errors import ConfigError
+from fourarm.operator.motor import (
+    DelayLine,
+    ThreeCompartmentFatigue,
+    fitts_time,
+    minimum_jerk,
+    minimum_jerk_peak_speed,
+    signal_dependent_noise,
+)
+from fourarm.operator.population import ParticipantParams, draw_population, load_participant
+
+
+def test_minimum_jerk_has_its_analytic_peak_speed():
+    T, D = 0.8, 0.3
+    ts = np.linspace(0, T, 8001)
+    x = np.array([minimum_jerk(0.0, D, t, T) for t in ts])
+    v = np.diff(x) / np.diff(ts)
+    assert v.max() == pytest.approx(minimum_jerk_peak_speed(D, T), rel=1e-3)
+    assert v.max() == pytest.approx(1.875 * D / T, rel=1e-3)
+    assert x[0] == 0.0 and x[-1] == pytest.approx(D)
+    assert np.argmax(v) == pytest.approx(len(v) / 2, abs=2)
+
+
+def test_fitts_law():
+    assert fitts_time(0.14, 0.02, 0.3, 0.2) == pytest.approx(0.3 + 0.2 * 3.0)
+
+
+def test_delay_line_delays():
+    d = DelayLine(0.1, 0.005)
+    out = [d.push(k) for k in range(60)]
+    assert out[:21] == [0] * 21 and out[21] == 1 and out[59] == 39
+
+
+def test_signal_dependent_noise_grows_with_the_command():
+    rng = np.random.default_rng(0)
+    small = signal_dependent_noise(np.full(20000, 1.0), 0.05, rng) - 1.0
+    big = signal_dependent_noise(np.full(20000, 10.0), 0.05, rng) - 10.0
+    assert small.std() == pytest.approx(0.05, rel=0.05)
+    assert big.std() == pytest.approx(0.5, rel=0.05)
+
+
+def test_fatigue_under_sustained_load_then_recovery_at_rest():
+    f = ThreeCompartmentFatigue(0.0150, 0.00149)
+    for _ in range(int(120 / 0.05)):
+        f.step(0.5, 0.05)
+    tired = f.capacity
+    assert tired < 0.8
+    assert f.m_a + f.m_f + f.m_r == pytest.approx(1.0)
+    for _ in range(int(120 / 0.05)):
+        f.step(0.0, 0.05)
+    assert f.capacity > tired + 0.1  # recovers at rest
+
+
+def test_population_is_seeded_and_in_literature_ranges():
+    a, b = draw_population(12, 5), draw_population(12, 5)
+    assert a == b and draw_population(12, 6) != a
+    for pp in a:
+        assert 0.10 <= pp.visual_delay_s <= 0.15 and 0.32 <= pp.reaction_time_s <= 0.45
+        assert 0.01 <= pp.motor_noise_k <= 0.05
+
+
+def test_participant_toml(tmp_path):
+    f = tmp_path / "tall.toml"
+    f.write_text('strength_scale = 1.2\nyaw_range_deg = 12.0\ndominant_leg = "left"\n')
+    pp = load_participant(str(f))
+    assert pp.strength_scale == 1.2 and pp.dominant_leg == "left" and pp.name == "tall"
+    assert load_participant("default") == ParticipantParams()
+    f.write_text("strength_scale = 9.0\n")
+    with pytest.raises(ConfigError, match="participant.strength_scale"):
+        load_participant(str(f))
+    with pytest.raises(ConfigError):
+        load_participant(str(tmp_path / "nope.toml"))
+    assert math.isfinite(ParticipantParams().fitts_a_s)
