@@ -78,3 +78,16 @@ def test_participant_toml(tmp_path):
     with pytest.raises(ConfigError):
         load_participant(str(tmp_path / "nope.toml"))
     assert math.isfinite(ParticipantParams().fitts_a_s)
+
+
+def test_fatigue_bank_equals_the_scalar_model():
+    from fourarm.operator.motor import FatigueBank
+
+    bank = FatigueBank([0.0150, 0.00589], [0.00149, 0.00058])
+    single = [ThreeCompartmentFatigue(0.0150, 0.00149), ThreeCompartmentFatigue(0.00589, 0.00058)]
+    for k in range(3000):
+        load = np.array([0.6, 0.3]) if k < 2000 else np.zeros(2)
+        bank.step(load, 0.05)
+        for f, a in zip(single, load, strict=True):
+            f.step(a, 0.05)
+    np.testing.assert_allclose(bank.capacity, [f.capacity for f in single], rtol=1e-12)

@@ -81,7 +81,7 @@ class ThreeCompartmentFatigue:
     def capacity(self) -> float:
         return self.m_a + self.m_r
 
-    def step(self, target_load: float, dt_s: float) -> None:
+    def step(self, target_load, dt_s: float) -> None:
         """Advance by dt with the demanded load TL (fraction of the maximal force)."""
         tl = min(max(target_load, 0.0), 1.0)
         if self.m_a < tl:
@@ -100,3 +100,36 @@ class ThreeCompartmentFatigue:
         total = self.m_a + self.m_f + self.m_r
         if total > 0:
             self.m_a, self.m_f, self.m_r = self.m_a / total, self.m_f / total, self.m_r / total
+
+
+class FatigueBank:
+    """The same three-compartment model for several muscle groups at once (numpy arrays)."""
+
+    def __init__(self, fatigue_rates_per_s, recovery_rates_per_s, l_d: float = 10.0,
+                 l_r: float = 10.0, rest_recovery_factor: float = 15.0):
+        self.f = np.asarray(fatigue_rates_per_s, dtype=float)
+        self.r = np.asarray(recovery_rates_per_s, dtype=float)
+        self.l_d, self.l_r, self.rest = l_d, l_r, rest_recovery_factor
+        self.m_a = np.zeros_like(self.f)
+        self.m_f = np.zeros_like(self.f)
+        self.m_r = np.ones_like(self.f)
+
+    @property
+    def capacity(self) -> np.ndarray:
+        return self.m_a + self.m_r
+
+    def step(self, target_load: np.ndarray, dt_s: float) -> None:
+        """Element-wise :meth:`ThreeCompartmentFatigue.step`."""
+        tl = np.clip(target_load, 0.0, 1.0)
+        recruit = self.m_a < tl
+        c = np.where(recruit, np.minimum(self.l_d * (tl - self.m_a), self.l_d * self.m_r),
+                     self.l_r * (tl - self.m_a))
+        r = self.r * np.where(tl <= 1e-3, self.rest, 1.0)
+        da = c - self.f * self.m_a
+        df = self.f * self.m_a - r * self.m_f
+        dr = -c + r * self.m_f
+        self.m_a = np.clip(self.m_a + dt_s * da, 0.0, 1.0)
+        self.m_f = np.clip(self.m_f + dt_s * df, 0.0, 1.0)
+        self.m_r = np.clip(self.m_r + dt_s * dr, 0.0, 1.0)
+        total = self.m_a + self.m_f + self.m_r
+        self.m_a, self.m_f, self.m_r = self.m_a / total, self.m_f / total, self.m_r / total

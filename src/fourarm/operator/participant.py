@@ -31,7 +31,7 @@ import numpy as np
 from fourarm.control.telefunction import pose_map_coordinated, pose_map_uncoordinated
 from fourarm.operator.motor import (
     DelayLine,
-    ThreeCompartmentFatigue,
+    FatigueBank,
     fitts_time,
     minimum_jerk,
     signal_dependent_noise,
@@ -94,9 +94,9 @@ class VirtualParticipant:
         self.mvc = np.array(pp.mvc_foot) * pp.strength_scale
         fa, ra = pp.fatigue_ankle_per_s
         fk, rk = pp.fatigue_hip_knee_per_s
-        self.fatigue = [[ThreeCompartmentFatigue(fk * pp.fatigue_scale, rk) for _ in range(2)]
-                        + [ThreeCompartmentFatigue(fa * pp.fatigue_scale, ra) for _ in range(3)]
-                        for _ in (LEFT, RIGHT)]
+        rates_f = np.tile(np.array((fk, fk, fa, fa, fa)) * pp.fatigue_scale, (2, 1))
+        rates_r = np.tile(np.array((rk, rk, ra, ra, ra)), (2, 1))
+        self.fatigue = FatigueBank(rates_f, rates_r)  # (2 feet, 5 joint groups)
         self.activation = np.zeros((2, 5))
         self.k0 = np.array(pp.leg_stiffness)
         self.yaw_lim = math.radians(pp.yaw_range_deg)
@@ -523,19 +523,16 @@ class VirtualParticipant:
             if over > 0:  # passive stiffening beyond the anatomical range
                 tau[4] -= math.copysign(0.5 * (math.exp(over / math.radians(3.0)) - 1.0),
                                         xi[i][4])
-            cap = self.mvc * np.array([f.capacity for f in self.fatigue[i]])
+            cap = self.mvc * self.fatigue.capacity[i]
             tau = np.clip(tau, -cap, cap)
             tau = signal_dependent_noise(tau, self.pp.motor_noise_k, self.rng,
                                          self.pp.force_noise_floor_n * np.array(
                                              (1, 1, 0.1, 0.1, 0.1)))
-            act = np.abs(tau) / self.mvc
-            self.activation[i] = np.minimum(act, 1.0)
-            for f, a in zip(self.fatigue[i], act, strict=True):
-                f.step(float(a), self.dt)
+            self.activation[i] = np.minimum(np.abs(tau) / self.mvc, 1.0)
             out[i] = tau
+        self.fatigue.step(self.activation, self.dt)
         self.effort_integral += float(np.sum(self.activation)) * self.dt
-        self.peak_fatigue = max(self.peak_fatigue, max(
-            1.0 - f.capacity for side in self.fatigue for f in side))
+        self.peak_fatigue = max(self.peak_fatigue, float(1.0 - self.fatigue.capacity.min()))
         return out
 
     def hands(self):

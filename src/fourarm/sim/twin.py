@@ -20,6 +20,8 @@ from fourarm.sim.kinematics import TORQUE_LIMITS_NM
 from fourarm.sim.model import PLATFORM_JOINTS, SIDES, XI_TO_CHAIN, build_mjcf
 
 GRAVITY_M_S2 = 9.81
+_EYE6 = np.eye(6)
+_EYE7 = np.eye(7)
 SCALE_DISPLAY_TAU_S = 0.2  # display filter of the weighing scale (ours)
 
 
@@ -65,6 +67,8 @@ class SimArm:
         self._jp = np.zeros((3, m.nv))
         self._jr = np.zeros((3, m.nv))
         self.jacobian = np.zeros((6, 7))
+        self._null_t = np.eye(7)
+        self._null_age = 0
 
     # -- sensor -------------------------------------------------------------
 
@@ -133,9 +137,12 @@ class SimArm:
         w = np.concatenate((force_n, torque_nm))
         tau = J.T @ w
         q, qd = d.qpos[self.qadr], d.qvel[self.dadr]
-        pinv = J.T @ np.linalg.inv(J @ J.T + 1e-4 * np.eye(6))
-        null_t = np.eye(7) - J.T @ pinv.T
-        tau += null_t @ (self.k_ns * (self.q_rest - q) - self.d_ns * qd)
+        if self._null_age <= 0:  # the projector changes slowly: refresh it every 4 ticks
+            pinv = J.T @ np.linalg.inv(J @ J.T + 1e-4 * _EYE6)
+            self._null_t = _EYE7 - J.T @ pinv.T
+            self._null_age = 4
+        self._null_age -= 1
+        tau += self._null_t @ (self.k_ns * (self.q_rest - q) - self.d_ns * qd)
         d.ctrl[self.act] = np.clip(tau, -self.tau_limit, self.tau_limit)
 
 
