@@ -64,6 +64,43 @@ def cmd_demo(args) -> int:
     return 0
 
 
+def cmd_study(args) -> int:
+    from fourarm.study.design import parse_strategies
+    from fourarm.study.runner import run_study
+
+    strategies = parse_strategies(args.strategies)
+    s = run_study(Path(args.out), n_participants=args.participants, strategies=strategies,
+                  seed=args.seed, workers=args.workers, ray_address=args.ray,
+                  resume=args.resume, training=args.training, max_time_s=args.max_time_s,
+                  progress=not args.quiet)
+    print(f"study: {s['rows']} scored trials ({s['failed']} failed) in {s['wall_s']:.0f} s; "
+          f"wrote {args.out}/metrics.csv, stats.json, report.html")
+    return 0 if s["failed"] == 0 else 1
+
+
+def cmd_report(args) -> int:
+    from fourarm.study.questionnaires import write_template
+    from fourarm.study.report import build_report
+
+    d = Path(args.dir)
+    if not (d / "study.json").exists() or not (d / "metrics.csv").exists():
+        print(f"fourarm: error: {d}: not a study folder (no study.json / metrics.csv)",
+              file=sys.stderr)
+        return 2
+    if args.questionnaire_template:
+        import json
+
+        cfg = json.loads((d / "study.json").read_text())
+        parts = [f"P{k + 1:02d}" for k in range(cfg["participants"])]
+        write_template(Path(args.questionnaire_template), parts, cfg["strategies"])
+        print(f"wrote {args.questionnaire_template}")
+        return 0
+    q = Path(args.questionnaires) if args.questionnaires else None
+    build_report(d, q)
+    print(f"wrote {d}/stats.json and {d}/report.html")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = _Parser(prog="fourarm", description=(
         "Contact-initiated shared control of two supernumerary robot arms driven by the feet "
@@ -95,6 +132,31 @@ def build_parser() -> argparse.ArgumentParser:
     sd.add_argument("--max-time-s", type=_positive_float, default=300.0)
     sd.add_argument("--quiet", action="store_true")
     sd.set_defaults(func=cmd_demo)
+
+    ss = sub.add_parser("study", help="N virtual participants x strategies, stats, report")
+    ss.add_argument("--participants", type=_positive_int, default=12)
+    ss.add_argument("--strategies", default="U,U+F,C,C+F", help="comma list")
+    ss.add_argument("--seed", type=_positive_int, default=0)
+    grp = ss.add_mutually_exclusive_group()
+    grp.add_argument("--workers", type=_positive_int, default=None,
+                     help="local processes (default: cores)")
+    grp.add_argument("--ray", metavar="ADDRESS", default=None,
+                     help="run on Ray: a cluster address, 'auto', or 'local'")
+    ss.add_argument("--out", default="out/study", metavar="DIR")
+    ss.add_argument("--resume", action="store_true", help="run only the missing trials")
+    ss.add_argument("--training", action="store_true",
+                    help="one unscored training trial per strategy first")
+    ss.add_argument("--max-time-s", type=_positive_float, default=300.0)
+    ss.add_argument("--quiet", action="store_true")
+    ss.set_defaults(func=cmd_study)
+
+    sp = sub.add_parser("report", help="rebuild statistics and report.html of a study folder")
+    sp.add_argument("dir")
+    sp.add_argument("--questionnaires", metavar="CSV",
+                    help="answers of real participants (docs/questionnaires.md)")
+    sp.add_argument("--questionnaire-template", metavar="CSV",
+                    help="write an empty answer sheet for this study and exit")
+    sp.set_defaults(func=cmd_report)
     return ap
 
 

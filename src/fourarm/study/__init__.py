@@ -1,0 +1,1 @@
+"""Studies: design, parallel execution (local processes or Ray), statistics, figures, report."""
