@@ -74,7 +74,7 @@ def figure_13(stats, path):
     plt = _plt()
     rows = [(m, r["coefficients"]) for m, r in stats["study_II"].items() if "coefficients" in r]
     fig, ax = plt.subplots(figsize=(9, 0.35 * max(len(rows), 4) + 1.5))
-    for k, (m, c) in enumerate(rows):
+    for k, (_m, c) in enumerate(rows):
         scale = max(abs(c["kappa"]), 1e-9)
         ax.scatter(c["gamma_CA"]["C"] / scale, k, marker="o", color="#3a9a5b",
                    label="γ CA (C)" if k == 0 else None)
@@ -96,7 +96,7 @@ def figure_14(stats, path):
     plt = _plt()
     rows = [(m, r["friedman"]) for m, r in stats["study_II"].items() if "friedman" in r]
     fig, ax = plt.subplots(figsize=(9, 0.35 * max(len(rows), 4) + 1.5))
-    for k, (m, fr) in enumerate(rows):
+    for k, (_m, fr) in enumerate(rows):
         for dx, factor, colour in ((-0.15, "CA", "#3a9a5b"), (0.15, "FA", "#3b6fb6")):
             f = fr[factor]
             sig = f["p"] is not None and f["p"] < 0.05
@@ -209,7 +209,9 @@ Kruskal–Wallis + Dunn–Šidák. α = 0.05.</p>
 <h2>Figures</h2>{img_html}
 <script>window.addEventListener("load", function () {{
   var imgs = document.images, ok = 0;
-  for (var i = 0; i < imgs.length; i++) {{ if (imgs[i].complete && imgs[i].naturalWidth > 0) ok++; }}
+  for (var i = 0; i < imgs.length; i++) {{
+    if (imgs[i].complete && imgs[i].naturalWidth > 0) ok++;
+  }}
   document.body.setAttribute("data-images-loaded", ok + "/" + imgs.length);
 }});</script>
 </body></html>
