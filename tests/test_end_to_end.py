@@ -59,3 +59,16 @@ def test_bad_cli_input_is_one_line(capsys):
     assert err.count("\n") == 1 and "--participant" in err
     with pytest.raises(SystemExit):
         main(["run", "--strategy", "X"])
+
+
+def test_bench_quick_runs_and_reports_every_key(capsys):
+    import json as _json
+
+    assert main(["bench", "--quick", "--json"]) == 0
+    r = _json.loads(capsys.readouterr().out)
+    for k in ("tick_us_median", "tick_us_p99", "participant_us_median", "trial_wall_s",
+              "physics_wall_s", "trial_over_physics_ratio", "realtime_factor_1core",
+              "study_trials_per_hour", "peak_rss_mb", "machine"):
+        assert k in r
+    assert set(r["tick_us_per_strategy"]) == {"U", "U+F", "C", "C+F"}
+    assert r["study_trials"] == 2 and r["machine"]["cores"] >= 1

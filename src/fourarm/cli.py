@@ -101,6 +101,12 @@ def cmd_report(args) -> int:
     return 0
 
 
+def cmd_bench(args) -> int:
+    from fourarm.bench import main_bench
+
+    return main_bench(args.json, args.quick)
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = _Parser(prog="fourarm", description=(
         "Contact-initiated shared control of two supernumerary robot arms driven by the feet "
@@ -157,6 +163,11 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--questionnaire-template", metavar="CSV",
                     help="write an empty answer sheet for this study and exit")
     sp.set_defaults(func=cmd_report)
+
+    sb = sub.add_parser("bench", help="speed: strategy tick, participant, trial vs physics, study")
+    sb.add_argument("--json", action="store_true")
+    sb.add_argument("--quick", action="store_true", help="a reduced run in seconds")
+    sb.set_defaults(func=cmd_bench)
     return ap
 
 

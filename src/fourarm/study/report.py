@@ -85,7 +85,8 @@ def figure_13(stats, path):
     ax.axvline(0, color="k", lw=0.6)
     ax.set_yticks(range(len(rows)), [m for m, _ in rows], fontsize=8)
     ax.set_xlabel("coefficient / |κ| (the other levels are the negatives, eq. 30)")
-    ax.legend(fontsize=8, loc="lower right")
+    if rows:
+        ax.legend(fontsize=8, loc="lower right")
     ax.set_title("Constant-coefficient model, eqs. 29-30 (Figure 13 analog)")
     fig.tight_layout()
     fig.savefig(path, dpi=90)
@@ -105,7 +106,8 @@ def figure_14(stats, path):
     ax.axvline(0, color="k", lw=0.6)
     ax.set_yticks(range(len(rows)), [m for m, _ in rows], fontsize=8)
     ax.set_xlabel("sign of the effect of adding the assistance (full bar: Friedman p < 0.05)")
-    ax.legend(fontsize=8)
+    if rows:
+        ax.legend(fontsize=8)
     ax.set_title("Friedman test per assistance factor (Figure 14 analog)")
     fig.tight_layout()
     fig.savefig(path, dpi=90)

@@ -1,0 +1,188 @@
+"""``fourarm bench``: the speed that matters, as ratios within one run.
+
+- tick: one strategy step for both arms and both platforms, per strategy, over observations
+  recorded from a closed-loop trial (in-process, after warm-up);
+- participant: one step of the virtual participant over recorded percepts;
+- trial: a whole trial with everything on (strategy, participant, monitor, logging, files) vs
+  the same number of bare ``mj_step`` calls on the same model with frozen controls;
+- study: a short study on all cores (trials per hour, peak RSS of a worker).
+Nothing here asserts a time; the test suite only checks that ``--quick`` works.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import resource
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from fourarm.params import STRATEGIES, load_params
+
+
+def _cpu_model() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def _record(strategy: str, seconds: float):
+    """Observations and percepts of a short closed-loop trial with the default participant."""
+    from fourarm.operator.participant import VirtualParticipant
+    from fourarm.operator.population import ParticipantParams
+    from fourarm.sim.loop import ClosedLoop
+
+    p = load_params(strategy=strategy)
+    loop = ClosedLoop(p, VirtualParticipant(ParticipantParams(), p, 0), max_time_s=seconds)
+    obs, percepts = [], []
+    step = loop.strategy.step
+    act = loop.operator.act
+
+    def rec_step(state, o, dt):
+        obs.append(o)
+        return step(state, o, dt)
+
+    def rec_act(pc, rng):
+        percepts.append(pc)
+        return act(pc, rng)
+
+    loop.strategy.step = rec_step
+    loop.operator.act = rec_act
+    loop.run()
+    return p, obs, percepts
+
+
+def bench_ticks(seconds: float, repeats: int) -> dict:
+    from fourarm.strategies import SharedControl
+
+    out = {}
+    for s in STRATEGIES:
+        p, obs, _ = _record(s, seconds)
+        sc = SharedControl(p)
+        st = sc.initial_state()
+        for o in obs[:200]:  # warm-up
+            st, _, _ = sc.step(st, o, 0.005)
+        samples = []
+        for _ in range(repeats):
+            st = sc.initial_state()
+            for o in obs:
+                t0 = time.perf_counter_ns()
+                st, _, _ = sc.step(st, o, 0.005)
+                samples.append(time.perf_counter_ns() - t0)
+        a = np.array(samples) / 1e3
+        out[s] = {"median_us": float(np.median(a)), "p99_us": float(np.percentile(a, 99))}
+    return out
+
+
+def bench_participant(seconds: float) -> float:
+    from fourarm.operator.participant import VirtualParticipant
+    from fourarm.operator.population import ParticipantParams
+
+    p, _, percepts = _record("C+F", seconds)
+    vp = VirtualParticipant(ParticipantParams(), p, 0)
+    rng = np.random.default_rng(0)
+    samples = []
+    for pc in percepts:
+        t0 = time.perf_counter_ns()
+        vp.act(pc, rng)
+        samples.append(time.perf_counter_ns() - t0)
+    return float(np.median(np.array(samples[100:] or samples)) / 1e3)
+
+
+def bench_trial(max_time_s: float) -> dict:
+    import mujoco
+
+    from fourarm.sim.trial import run_trial_to_dir
+
+    p = load_params(strategy="U+F")
+    with tempfile.TemporaryDirectory() as d:
+        t0 = time.perf_counter()
+        r = run_trial_to_dir(p, Path(d) / "t", seed=0, max_time_s=max_time_s)
+        trial_wall = time.perf_counter() - t0
+    sim_s = float(r.log["t_s"][-1] + p.timing.control_dt_s)
+    n_steps = int(round(sim_s / p.sim.physics_dt_s))
+    from fourarm.operator.scripted import FixedPoseOperator
+    from fourarm.sim.loop import ClosedLoop
+
+    loop = ClosedLoop(p, FixedPoseOperator(np.zeros((2, 5))), max_time_s=1.0)
+    m, dd = loop.twin.model, loop.twin.data
+    t0 = time.perf_counter()
+    for _ in range(n_steps):
+        mujoco.mj_step(m, dd)
+    physics = time.perf_counter() - t0
+    return {"trial_sim_s": sim_s, "trial_wall_s": trial_wall, "physics_wall_s": physics,
+            "trial_over_physics_ratio": trial_wall / physics,
+            "realtime_factor_1core": sim_s / trial_wall,
+            "trial_loop_wall_s": r.wall_s, "mj_step_us": physics / n_steps * 1e6}
+
+
+def bench_study(n_participants: int, strategies: list[str], max_time_s: float) -> dict:
+    from fourarm.study.runner import run_study
+
+    with tempfile.TemporaryDirectory() as d:
+        t0 = time.perf_counter()
+        s = run_study(Path(d) / "s", n_participants, strategies, seed=0, max_time_s=max_time_s,
+                      progress=False, analyse=True)
+        wall = time.perf_counter() - t0
+    rss_kb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    return {"study_trials": s["rows"], "study_wall_s": wall,
+            "study_trials_per_hour": s["rows"] / wall * 3600.0,
+            "peak_rss_mb": rss_kb / 1024.0, "study_max_time_s": max_time_s}
+
+
+def run_bench(quick: bool = False) -> dict:
+    import mujoco
+
+    from fourarm import __version__
+
+    p = load_params()
+    res: dict = {"quick": quick}
+    ticks = bench_ticks(seconds=3.0 if quick else 20.0, repeats=1 if quick else 3)
+    res["tick_us_per_strategy"] = ticks
+    worst = max(ticks, key=lambda s: ticks[s]["median_us"])
+    res["tick_us_median"] = ticks[worst]["median_us"]
+    res["tick_us_p99"] = max(v["p99_us"] for v in ticks.values())
+    res["tick_worst_strategy"] = worst
+    res["participant_us_median"] = bench_participant(3.0 if quick else 20.0)
+    res.update(bench_trial(8.0 if quick else 300.0))
+    if quick:
+        res.update(bench_study(1, ["U+F", "C+F"], 3.0))
+    else:
+        res.update(bench_study(2, list(STRATEGIES), 300.0))
+    res["machine"] = {"cpu": _cpu_model(), "cores": os.cpu_count(),
+                      "python": platform.python_version(), "mujoco": mujoco.__version__,
+                      "numpy": np.__version__, "fourarm": __version__,
+                      "physics_dt_s": p.sim.physics_dt_s, "control_dt_s": p.timing.control_dt_s}
+    return res
+
+
+def format_bench(r: dict) -> str:
+    lines = ["quantity                         value",
+             "-------------------------------  -----------"]
+    for s, v in r["tick_us_per_strategy"].items():
+        lines.append(f"tick {s:<4} median / p99 (us)     {v['median_us']:8.1f} / "
+                     f"{v['p99_us']:.1f}")
+    keys = ["tick_us_median", "tick_us_p99", "participant_us_median", "trial_sim_s",
+            "trial_wall_s", "physics_wall_s", "trial_over_physics_ratio",
+            "realtime_factor_1core", "mj_step_us", "study_trials", "study_wall_s",
+            "study_trials_per_hour", "peak_rss_mb"]
+    for k in keys:
+        lines.append(f"{k:<32} {r[k]:11.2f}")
+    m = r["machine"]
+    lines.append(f"machine: {m['cpu']}, {m['cores']} cores; python {m['python']}, mujoco "
+                 f"{m['mujoco']}, numpy {m['numpy']}; physics dt {m['physics_dt_s']} s")
+    return "\n".join(lines)
+
+
+def main_bench(as_json: bool, quick: bool) -> int:
+    r = run_bench(quick)
+    print(json.dumps(r, indent=2) if as_json else format_bench(r))
+    return 0
