@@ -229,3 +229,15 @@ def test_speed_and_height_limits_hold_whatever_the_input():
     assert np.linalg.norm(v, axis=1).max() <= 0.3 + 1e-12
     assert (v[:, 2] >= 0).all() and (tel.attractor_m[:, 2] >= 0.15).all()
     assert (np.abs(cmd.platform_torque_command) <= np.array([30, 23.5, 7, 7, 7])).all()
+
+
+def test_pure_layers_do_not_import_the_simulator():
+    import subprocess
+    import sys
+
+    code = ("import sys, fourarm.control.laws, fourarm.strategies, fourarm.task.monitor, "
+            "fourarm.task.metrics, fourarm.operator.participant, fourarm.params; "
+            "print('mujoco' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.strip()
+    assert out == "False"

@@ -38,8 +38,8 @@ from fourarm.operator.motor import (
 )
 from fourarm.operator.population import ParticipantParams
 from fourarm.operator.scripted import feet_for_attractors
+from fourarm.params.geometry import SCALE_HALF_M, SCREW_ANGLES_DEG
 from fourarm.params.model import Params
-from fourarm.sim.model import SCALE_HALF_M, SCREW_ANGLES_DEG
 
 LEFT, RIGHT = 0, 1
 VISUAL_NOISE_M = 0.001

@@ -14,6 +14,7 @@ from typing import Protocol
 
 import numpy as np
 
+from fourarm.params.geometry import rest_palm_positions
 from fourarm.params.model import Params
 from fourarm.sim.ik import solve_palm_pose
 from fourarm.sim.twin import DigitalTwin
@@ -43,13 +44,6 @@ class Operator(Protocol):
 
     def act(self, percept: Percept, rng: np.random.Generator) -> np.ndarray:
         """Foot forces and torques (2, 5) on the platform joints, xi order (N, N·m)."""
-
-
-def rest_palm_positions(p: Params) -> np.ndarray:
-    """Rest pose: both palms around x_o, ``rest_palm_separation_m`` apart along y."""
-    xo = np.array(p.arm.attractor_offset_m)
-    h = 0.5 * p.sim.rest_palm_separation_m
-    return np.array((xo + (0, h, 0), xo - (0, h, 0)))
 
 
 def _columns() -> list[str]:

@@ -23,6 +23,7 @@ import math
 
 import numpy as np
 
+from fourarm.params.geometry import SCALE_HALF_M, SCREW_ANGLES_DEG
 from fourarm.params.model import Params
 from fourarm.sim.kinematics import (
     ARMATURE_KG_M2,
@@ -39,8 +40,6 @@ PLATFORM_JOINTS = ("y", "x", "pitch", "roll", "yaw")  # chain order (reference-d
 XI_TO_CHAIN = (1, 0, 2, 3, 4)
 PLATFORM_MASSES_KG = (3.0, 2.0, 1.0, 0.5, 0.8)  # carriage y, carriage x, cradle, roll, foot plate
 FOOT_SPACING_M = 0.5  # initial distance between the feet (§3.1)
-SCALE_HALF_M = (0.09, 0.07, 0.01)
-SCREW_ANGLES_DEG = (0.0, 35.0, 70.0, -40.0)  # the four inserts at different angles (Figure 5)
 
 
 def _v(a) -> str:

@@ -50,8 +50,7 @@ class TaskGeometry:
 
 
 def geometry_from_params(p) -> TaskGeometry:
-    from fourarm.sim.loop import rest_palm_positions
-    from fourarm.sim.model import SCALE_HALF_M
+    from fourarm.params.geometry import SCALE_HALF_M, rest_palm_positions
 
     s = p.sim
     return TaskGeometry(
