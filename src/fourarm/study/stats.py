@@ -138,9 +138,8 @@ def study_two(df: pd.DataFrame, metric: str) -> dict:
                            "gamma_CAxFA": g_int}
     fr = {}
     for factor, with_level in (("CA", "C"), ("FA", "w.F")):
-        other = "FA" if factor == "CA" else "CA"
+        # each participant's mean over the other factor's levels (blocks = participants)
         m = d.groupby(["participant", factor], as_index=False)["y"].mean()
-        del other
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             res = pg.friedman(data=m, dv="y", within=factor, subject="participant")

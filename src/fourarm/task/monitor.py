@@ -123,7 +123,6 @@ def detect_subtasks(log: dict, g: TaskGeometry) -> tuple[list[float | None], int
         at_rest &= np.linalg.norm(palms[k] - np.array(g.rest_palms_m[k]), axis=1) < g.rest_tol_m
 
     ends: list[int | None] = []
-    i = 0
     ends.append(_sustained(grasped, 0, hold))
     steps = [
         lambda s: _sustained(grasped & (d_front < g.front_tol_m), s, 1),
@@ -159,7 +158,6 @@ def detect_subtasks(log: dict, g: TaskGeometry) -> tuple[list[float | None], int
             durations.append(float(t[e] - t_prev))
             t_prev = t[e]
     falls = count_falls(t, obj[:, 2], grasped, g.fall_speed_m_s)
-    del i
     return durations, falls
 
 
