@@ -195,3 +195,22 @@ def test_report_in_a_headless_browser(tmp_path):
     n_png = len(list((out / "figures").glob("*.png")))
     assert m and m.group(1) == m.group(2) and int(m.group(2)) == n_png >= 2
     assert Path(out / "stats.json").exists()
+
+
+def test_a_crashing_trial_is_recorded_and_does_not_stop_the_study(tmp_path):
+    import json
+    from dataclasses import asdict
+
+    from fourarm.study.design import TrialSpec
+    from fourarm.study.runner import run_one, trial_complete
+
+    bad = TrialSpec("P01", 0, "X", 1, 0)  # an impossible strategy: the trial raises
+    (tmp_path / "trials").mkdir()
+    r = run_one(asdict(bad), str(tmp_path), 1.0, {"n": 1, "seed": 0})
+    assert r["status"] == "failed"
+    failed = json.loads((tmp_path / "trials" / bad.key / "failed.json").read_text())
+    assert "strategy" in failed["error"] and "Traceback" in failed["traceback"]
+    assert not trial_complete(tmp_path / "trials" / bad.key)
+    good = TrialSpec("P01", 0, "U+F", 1, 0)
+    assert run_one(asdict(good), str(tmp_path), 1.0, {"n": 1, "seed": 0})["status"] == "ok"
+    assert trial_complete(tmp_path / "trials" / good.key)

@@ -138,3 +138,18 @@ def test_same_seed_same_trial_bit_for_bit():
 
     a, b = once(), once()
     assert np.array_equal(a, b)
+
+
+def test_ft_sensor_bias_is_removed_and_the_filter_smooths_noise():
+    import dataclasses
+
+    base = load_params(strategy="U")
+    sim = dataclasses.replace(base.sim, ft_bias_n=(3.0, -2.0, 5.0), ft_noise_std_n=1.0)
+    p = dataclasses.replace(base, sim=sim)
+    xi = feet_for_attractors(p, np.array(((-0.5, 0.55, 0.2), (-0.5, 0.35, 0.2))))
+    loop = ClosedLoop(p, FixedPoseOperator(xi), max_time_s=2.0, with_object=False)
+    loop.run()
+    log = loop.log.as_dict()
+    f = log["force_meas_left_n"][log["t_s"] > 0.5]
+    assert abs(f.mean()) < 0.3  # a 5.8 N bias, removed at start
+    assert f.std() < 0.4  # 1 N white noise through F_f = 0.9 F_f + 0.1 F (~0.23 N)
