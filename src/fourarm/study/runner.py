@@ -118,10 +118,14 @@ def run_study(out: Path, n_participants: int = 12, strategies: list[str] | None 
         _progress(done, len(specs), t0, failed)
     args = [(asdict(s), str(out), max_time_s, population) for s in todo]
     if ray_address is not None:
-        results = _run_ray(args, ray_address, workers, lambda: None)
-        for r in results:
+        def tick(r):
+            nonlocal done, failed
             failed += r["status"] != "ok"
-        done += len(results)
+            done += 1
+            if progress:
+                _progress(done, len(specs), t0, failed)
+
+        _run_ray(args, ray_address, workers, tick)
     else:
         from concurrent.futures import ProcessPoolExecutor, as_completed
 
@@ -133,8 +137,6 @@ def run_study(out: Path, n_participants: int = 12, strategies: list[str] | None 
                 done += 1
                 if progress:
                     _progress(done, len(specs), t0, failed)
-    if progress and ray_address is not None:
-        _progress(done, len(specs), t0, failed)
     rows = collect_metrics(out, specs)
     summary = {"trials": len(specs), "failed": failed, "rows": len(rows),
                "wall_s": time.monotonic() - t0}
@@ -158,7 +160,14 @@ def _run_ray(args: list, address: str, workers: int | None, tick) -> list[dict]:
         started_here = True
     try:
         remote = ray.remote(run_one)
-        return ray.get([remote.remote(*a) for a in args])
+        pending = [remote.remote(*a) for a in args]
+        results = []
+        while pending:
+            ready, pending = ray.wait(pending, num_returns=1)
+            for r in ray.get(ready):
+                results.append(r)
+                tick(r)
+        return results
     finally:
         if started_here:
             ray.shutdown()
