@@ -143,18 +143,18 @@ def test_switch_to_coordination_moves_no_palm():
     x = np.array(((-0.5, 0.5, 0.2), (-0.5, 0.4, 0.2)))
     fl, fr = feet_for(x[0] - (0, 0.02, 0), x[1] + (0, 0.02, 0))  # attractors 2 cm inside
     state = sc.initial_state()
-    x0 = None
+    x0, k_switch = None, None
     for k in range(300):
         obs = make_obs(t=k * DT, f_left=30, f_right=30, x_left=x[0], x_right=x[1],
                        xi_left=fl, xi_right=fr)
         state, cmd, tel = sc.step(state, obs, DT)
         if tel.mode == "coordinated" and x0 is None:
-            x0 = x.copy()
+            x0, k_switch = x.copy(), k
         if x0 is not None:  # blocked along the grasp axis by the object, free otherwise
             v = cmd.palm_velocity_desired_m_s.copy()
             v[:, 1] = 0.0
             x = x + DT * v
-    assert x0 is not None
+    assert k_switch == 9  # the 10th tick fills eq. 12's window
     assert np.abs(x - x0).max() < 0.003
 
 

@@ -171,8 +171,30 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+def _check_mujoco_gl() -> str | None:
+    """MuJoCo initialises the OpenGL backend named by MUJOCO_GL at import time; a backend that
+    is missing here makes every command fail. Say so in one line."""
+    import os
+
+    backend = os.environ.get("MUJOCO_GL")
+    try:
+        import mujoco  # noqa: F401
+    except Exception as exc:  # noqa: BLE001 - any failure of the GL backend
+        if backend:
+            return (f"MUJOCO_GL={backend}: MuJoCo cannot start this OpenGL backend "
+                    f"({type(exc).__name__}); use MUJOCO_GL=egl, or unset it to run "
+                    "without --video")
+        return f"MuJoCo cannot be imported: {exc}"
+    return None
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    if args.command in ("run", "demo", "study", "bench"):
+        problem = _check_mujoco_gl()
+        if problem:
+            print(f"fourarm: error: {problem}", file=sys.stderr)
+            return 2
     try:
         return args.func(args)
     except FourArmError as exc:

@@ -161,22 +161,28 @@ def plot_forces(result: TrialResult, path: Path) -> None:
 
 
 class VideoWriter:
-    """Offscreen MuJoCo frames to an MP4 (imageio-ffmpeg); raises SimulationError without GL."""
+    """Offscreen MuJoCo frames to an MP4 (imageio-ffmpeg); raises SimulationError without GL.
 
-    def __init__(self, model, path: Path, fps: int = 25):
+    The renderer is made from the running loop's model at the first frame."""
+
+    def __init__(self, path: Path, fps: int = 25):
         import imageio.v2 as imageio
-        import mujoco
 
-        try:
-            self.renderer = mujoco.Renderer(model, height=480, width=640)
-        except Exception as exc:  # noqa: BLE001 - any GL failure means: no video here
-            raise SimulationError(
-                f"--video needs an OpenGL context (try MUJOCO_GL=egl or osmesa): {exc}") from None
         self.tmp = path.with_name(path.name + ".tmp.mp4")
         self.path = path
+        self.renderer = None
         self.writer = imageio.get_writer(self.tmp, fps=fps, codec="libx264", quality=6)
 
     def __call__(self, loop) -> None:
+        if self.renderer is None:
+            import mujoco
+
+            try:
+                self.renderer = mujoco.Renderer(loop.twin.model, height=480, width=640)
+            except Exception as exc:  # noqa: BLE001 - any GL failure means: no video here
+                raise SimulationError(
+                    f"--video needs an OpenGL context (try MUJOCO_GL=egl or osmesa): {exc}"
+                ) from None
         self.renderer.update_scene(loop.twin.data, camera="user")
         self.writer.append_data(self.renderer.render())
 
@@ -193,9 +199,7 @@ def run_trial_to_dir(p: Params, out: Path, seed: int = 0, participant: str = "de
     vw = None
     cb, every = None, 0
     if video:
-        from fourarm.sim.twin import DigitalTwin
-
-        vw = VideoWriter(DigitalTwin(p, seed).model, out / "trial.mp4")
+        vw = VideoWriter(out / "trial.mp4")
         cb, every = vw, int(round(1.0 / (25 * p.timing.control_dt_s)))
     try:
         result = run_trial(p, seed, participant, max_time_s, progress, cb, every)
