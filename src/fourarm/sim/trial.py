@@ -186,9 +186,13 @@ class VideoWriter:
         self.renderer.update_scene(loop.twin.data, camera="user")
         self.writer.append_data(self.renderer.render())
 
-    def close(self) -> None:
+    def close(self, ok: bool = True) -> None:
+        """Finish the file (renamed into place only when the trial went through)."""
         self.writer.close()
-        os.replace(self.tmp, self.path)
+        if ok and self.renderer is not None and self.tmp.exists():
+            os.replace(self.tmp, self.path)
+        else:
+            self.tmp.unlink(missing_ok=True)
 
 
 def run_trial_to_dir(p: Params, out: Path, seed: int = 0, participant: str = "default",
@@ -203,9 +207,12 @@ def run_trial_to_dir(p: Params, out: Path, seed: int = 0, participant: str = "de
         cb, every = vw, int(round(1.0 / (25 * p.timing.control_dt_s)))
     try:
         result = run_trial(p, seed, participant, max_time_s, progress, cb, every)
-    finally:
+    except BaseException:
         if vw is not None:
-            vw.close()
+            vw.close(ok=False)
+        raise
+    if vw is not None:
+        vw.close()
     write_parquet(result, out / "trial.parquet")
     _atomic_write(out / "metrics.json",
                   lambda t: t.write_text(json.dumps(result.metrics, indent=2) + "\n"))
