@@ -133,7 +133,11 @@ def test_saturations():
     v = laws.saturate_speed(np.array([3.0, 4.0, 0]), 0.3)
     np.testing.assert_allclose(np.linalg.norm(v), 0.3)
     np.testing.assert_allclose(v / 0.3, [0.6, 0.8, 0])
-    assert laws.enforce_min_height(np.array([0, 0, -1.0]), 0.15, 0.15)[2] == 0.0
-    assert laws.enforce_min_height(np.array([0, 0, -1.0]), 0.2, 0.15)[2] == -1.0
+    assert laws.limit_descent(np.array([0, 0, -1.0]), 0.15, 0.15, 0.005)[2] == 0.0
+    assert laws.limit_descent(np.array([0, 0, -1.0]), 0.10, 0.15, 0.005)[2] == 0.0
+    # 1 cm above the floor: at most 1 cm of descent in one 5 ms tick (2 m/s), -1 m/s passes
+    assert laws.limit_descent(np.array([0, 0, -1.0]), 0.16, 0.15, 0.005)[2] == -1.0
+    assert laws.limit_descent(np.array([0, 0, -3.0]), 0.16, 0.15, 0.005)[2] == \
+        pytest.approx(-2.0)
     np.testing.assert_allclose(laws.clip_symmetric(np.array([30, -30, 1.0]),
                                                    np.array([25, 25, 5.0])), [25, -25, 1])

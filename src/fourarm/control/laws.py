@@ -194,11 +194,13 @@ def saturate_speed(xdot_d: np.ndarray, limit: float) -> np.ndarray:
     return clip_norm(xdot_d, limit)
 
 
-def enforce_min_height(xdot_d: np.ndarray, z: float, z_min: float) -> np.ndarray:
-    """No descent below the minimum palm height (lab code: 0.15 m)."""
-    if z <= z_min and xdot_d[2] < 0.0:
+def limit_descent(xdot_d: np.ndarray, z: float, z_min: float, dt_s: float) -> np.ndarray:
+    """Minimum palm height (lab code: 0.15 m): never command a descent that would cross z_min
+    within one control period; at or below z_min, no descent at all."""
+    floor = min((z_min - z) / dt_s, 0.0)
+    if xdot_d[2] < floor:
         out = xdot_d.copy()
-        out[2] = 0.0
+        out[2] = floor
         return out
     return xdot_d
 

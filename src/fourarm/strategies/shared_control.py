@@ -118,14 +118,6 @@ class SharedControl:
         omega_h = min(max(out[4], -self.omega_lim), self.omega_lim)
         return out[:3] + x_oc, xdot_h, omega_h
 
-    def _limit_descent(self, v: np.ndarray, z: float, dt_s: float) -> np.ndarray:
-        """Never command a descent that crosses the minimum height within one tick."""
-        floor = min((self.params.arm.min_height_m - z) / dt_s, 0.0)
-        if v[2] < floor:
-            v = v.copy()
-            v[2] = floor
-        return v
-
     # ------------------------------------------------------------------ validity
 
     def _invalid_reason(self, obs: Observation) -> str:
@@ -255,7 +247,7 @@ class SharedControl:
         omega_d = np.empty((2, 3))
         for i in (LEFT, RIGHT):
             v = laws.saturate_speed(v_d[i], speed_lim)
-            v = self._limit_descent(v, x[i][2], dt_s)
+            v = laws.limit_descent(v, x[i][2], p.arm.min_height_m, dt_s)
             v_d[i] = v
             e[i] = laws.damping_direction(e[i], v, p.arm.damping_basis_min_speed_m_per_s)
             force[i] = laws.ds_impedance_force(v, obs.palm_velocity_m_s[i], e[i], self.d1,
