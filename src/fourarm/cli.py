@@ -46,7 +46,7 @@ def cmd_run(args) -> int:
     from fourarm.sim.trial import run_trial_to_dir
 
     p = load_params(args.config, args.strategy)
-    out = Path(args.out or f"out/run_{p.strategy.replace('+', 'F')}_seed{args.seed}")
+    out = Path(args.out or f"out/run_{p.strategy}_seed{args.seed}")
     result = run_trial_to_dir(
         p, out, seed=args.seed, participant=args.participant, max_time_s=args.max_time_s,
         video=args.video, progress=not args.quiet)

@@ -225,7 +225,7 @@ def _demo_one(args):
 
     strategy, out, seed, max_time_s = args
     p = load_params(strategy=strategy)
-    return run_trial_to_dir(p, Path(out) / strategy.replace("+", "F"), seed=seed,
+    return run_trial_to_dir(p, Path(out) / strategy, seed=seed,
                             max_time_s=max_time_s).metrics
 
 

@@ -24,7 +24,7 @@ class TrialSpec:
     @property
     def key(self) -> str:
         tag = "_training" if self.training else ""
-        return f"{self.participant}_{self.strategy.replace('+', 'F')}{tag}"
+        return f"{self.participant}_{self.strategy}{tag}"
 
 
 def balanced_latin_square(n: int) -> list[list[int]]:
