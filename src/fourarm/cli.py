@@ -26,6 +26,13 @@ def _positive_int(text: str) -> int:
     return v
 
 
+def _at_least_one(text: str) -> int:
+    v = _positive_int(text)
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected a number >= 1, got {text!r}")
+    return v
+
+
 def _positive_float(text: str) -> float:
     try:
         v = float(text)
@@ -140,11 +147,11 @@ def build_parser() -> argparse.ArgumentParser:
     sd.set_defaults(func=cmd_demo)
 
     ss = sub.add_parser("study", help="N virtual participants x strategies, stats, report")
-    ss.add_argument("--participants", type=_positive_int, default=12)
+    ss.add_argument("--participants", type=_at_least_one, default=12)
     ss.add_argument("--strategies", default="U,U+F,C,C+F", help="comma list")
     ss.add_argument("--seed", type=_positive_int, default=0)
     grp = ss.add_mutually_exclusive_group()
-    grp.add_argument("--workers", type=_positive_int, default=None,
+    grp.add_argument("--workers", type=_at_least_one, default=None,
                      help="local processes (default: cores)")
     grp.add_argument("--ray", metavar="ADDRESS", default=None,
                      help="run on Ray: a cluster address, 'auto', or 'local'")
