@@ -72,3 +72,12 @@ def test_bench_quick_runs_and_reports_every_key(capsys):
         assert k in r
     assert set(r["tick_us_per_strategy"]) == {"U", "U+F", "C", "C+F"}
     assert r["study_trials"] == 2 and r["machine"]["cores"] >= 1
+
+
+def test_rerun_recording_is_written(tmp_path):
+    out = tmp_path / "rr"
+    assert main(["run", "--strategy", "U+F", "--max-time-s", "2", "--out", str(out), "--quiet",
+                 "--rerun"]) == 0
+    data = (out / "trial.rrd").read_bytes()
+    assert data[:4] == b"RRF2" and len(data) > 20_000
+    assert b"world/arm_left" in data and b"signals/force_meas_right_n" in data

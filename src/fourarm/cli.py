@@ -56,7 +56,7 @@ def cmd_run(args) -> int:
     out = Path(args.out or f"out/run_{p.strategy}_seed{args.seed}")
     result = run_trial_to_dir(
         p, out, seed=args.seed, participant=args.participant, max_time_s=args.max_time_s,
-        video=args.video, progress=not args.quiet)
+        video=args.video, progress=not args.quiet, rerun=args.rerun)
     m = result.metrics
     print(f"{p.strategy}: {m['subtasks_completed']}/8 sub-tasks, falls {m['falls']}, "
           f"success {m['success']:.3f}, wrote {out}/")
@@ -136,6 +136,8 @@ def build_parser() -> argparse.ArgumentParser:
     sr.add_argument("--max-time-s", type=_positive_float, default=300.0)
     sr.add_argument("--out", metavar="DIR")
     sr.add_argument("--video", action="store_true", help="also write trial.mp4")
+    sr.add_argument("--rerun", action="store_true",
+                    help="also write trial.rrd (Rerun: 3D scene and signals)")
     sr.add_argument("--quiet", action="store_true", help="no progress bar")
     sr.set_defaults(func=cmd_run)
 

@@ -28,6 +28,19 @@ DH_ALPHA_RAD = (math.pi / 2, -math.pi / 2, -math.pi / 2, math.pi / 2, math.pi / 
                 -math.pi / 2, 0.0)
 
 
+def dh_joint_origins(q: np.ndarray) -> np.ndarray:
+    """(8, 3) origins of the DH frames 0..7 (base to flange) in the base frame, for drawing."""
+    T = np.eye(4)
+    pts = [T[:3, 3].copy()]
+    for th, d, al in zip(q, DH_D_M, DH_ALPHA_RAD, strict=True):
+        ct, st, ca, sa = math.cos(th), math.sin(th), math.cos(al), math.sin(al)
+        A = np.array(((ct, -st * ca, st * sa, 0.0), (st, ct * ca, -ct * sa, 0.0),
+                      (0.0, sa, ca, d), (0.0, 0.0, 0.0, 1.0)))
+        T = T @ A
+        pts.append(T[:3, 3].copy())
+    return np.array(pts)
+
+
 def dh_forward(q: np.ndarray) -> np.ndarray:
     """4x4 pose of the flange in the base frame from standard DH (a = 0 for all joints)."""
     T = np.eye(4)

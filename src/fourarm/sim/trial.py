@@ -197,7 +197,7 @@ class VideoWriter:
 
 def run_trial_to_dir(p: Params, out: Path, seed: int = 0, participant: str = "default",
                      max_time_s: float = 300.0, video: bool = False,
-                     progress: bool = False) -> TrialResult:
+                     progress: bool = False, rerun: bool = False) -> TrialResult:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     vw = None
@@ -217,6 +217,10 @@ def run_trial_to_dir(p: Params, out: Path, seed: int = 0, participant: str = "de
     _atomic_write(out / "metrics.json",
                   lambda t: t.write_text(json.dumps(result.metrics, indent=2) + "\n"))
     plot_forces(result, out / "forces.png")
+    if rerun:
+        from fourarm.sim.recording import write_rerun
+
+        write_rerun(result, out / "trial.rrd")
     return result
 
 
