@@ -41,6 +41,8 @@ from fourarm.strategies.types import (
 )
 
 _ZERO3 = np.zeros(3)
+_OBS_FIELDS = ("palm_position_m", "palm_velocity_m_s", "palm_quat_wxyz", "palm_angvel_rad_s",
+               "palm_force_n", "xi", "xi_dot")
 
 
 class SharedControl:
@@ -121,14 +123,15 @@ class SharedControl:
     # ------------------------------------------------------------------ validity
 
     def _invalid_reason(self, obs: Observation) -> str:
+        """'' when the observation is usable, else why not (missing, non-finite, stale,
+        non-unit quaternion). One reduction per array: a NaN or inf anywhere makes the sum
+        non-finite."""
         arrays = (obs.palm_position_m, obs.palm_velocity_m_s, obs.palm_quat_wxyz,
                   obs.palm_angvel_rad_s, obs.palm_force_n, obs.xi, obs.xi_dot)
-        for name, arr in zip(("palm_position_m", "palm_velocity_m_s", "palm_quat_wxyz",
-                              "palm_angvel_rad_s", "palm_force_n", "xi", "xi_dot"), arrays,
-                             strict=True):
+        for name, arr in zip(_OBS_FIELDS, arrays, strict=True):
             if arr is None:
                 return f"missing {name}"
-            if not np.isfinite(arr).all():
+            if not math.isfinite(float(np.sum(arr))):
                 return f"non-finite {name}"
         if not math.isfinite(obs.t_s):
             return "non-finite t_s"
@@ -136,9 +139,10 @@ class SharedControl:
             age = obs.t_s - np.asarray(obs.sample_t_s, dtype=float)
             if not np.isfinite(age).all() or (age > self.params.timing.sensor_max_age_s).any():
                 return "stale sample"
-        qn = np.sqrt((obs.palm_quat_wxyz ** 2).sum(axis=1))
-        if (np.abs(qn - 1.0) > 1e-3).any():
-            return "non-unit palm_quat_wxyz"
+        for q in obs.palm_quat_wxyz:
+            n2 = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]
+            if abs(n2 - 1.0) > 2e-3:
+                return "non-unit palm_quat_wxyz"
         return ""
 
     def _hold(self, state: StrategyState, obs: Observation, reason: str):
