@@ -138,21 +138,33 @@ def bench_study(n_participants: int, strategies: list[str], max_time_s: float) -
             "peak_rss_mb": rss_kb / 1024.0, "study_max_time_s": max_time_s}
 
 
-def run_bench(quick: bool = False) -> dict:
+def _stage(text: str, progress: bool) -> None:
+    if progress:
+        import sys
+
+        sys.stderr.write(f"bench: {text}\n")
+        sys.stderr.flush()
+
+
+def run_bench(quick: bool = False, progress: bool = True) -> dict:
     import mujoco
 
     from fourarm import __version__
 
     p = load_params()
     res: dict = {"quick": quick}
+    _stage("strategy ticks (4 strategies)", progress)
     ticks = bench_ticks(seconds=3.0 if quick else 20.0, repeats=1 if quick else 3)
     res["tick_us_per_strategy"] = ticks
     worst = max(ticks, key=lambda s: ticks[s]["median_us"])
     res["tick_us_median"] = ticks[worst]["median_us"]
     res["tick_us_p99"] = max(v["p99_us"] for v in ticks.values())
     res["tick_worst_strategy"] = worst
+    _stage("virtual participant steps", progress)
     res["participant_us_median"] = bench_participant(3.0 if quick else 20.0)
+    _stage("a whole trial against bare physics", progress)
     res.update(bench_trial(8.0 if quick else 300.0))
+    _stage("a short study on all cores", progress)
     if quick:
         res.update(bench_study(1, ["U+F", "C+F"], 3.0))
     else:
