@@ -30,6 +30,7 @@ from fourarm.control.telefunction import (
     pose_map_uncoordinated,
 )
 from fourarm.params.model import Params
+from fourarm.strategies import kernel as _kernel
 from fourarm.strategies.grasp import is_grasped, normal_forces, update_window
 from fourarm.strategies.types import (
     LEFT,
@@ -78,6 +79,31 @@ class SharedControl:
         self.omega_lim = c.self_rotation_limit_rad_s
         self.squeeze_lim = c.squeeze_speed_limit_m_s
         self.window_ticks = g.window_ticks
+        cst = np.zeros(_kernel.N_CONST)
+        cst[_kernel.D1], cst[_kernel.D2] = self.d1, self.d2
+        cst[_kernel.K_OMEGA] = a.orientation_gain_k_omega_per_s
+        cst[_kernel.CLIP] = a.orientation_error_clip_rad
+        cst[_kernel.MIN_H] = a.min_height_m
+        cst[_kernel.SPEED_IND] = a.speed_limit_individual_m_per_s
+        cst[_kernel.SPEED_COORD] = a.speed_limit_coordinated_m_per_s
+        cst[_kernel.EPS_F] = g.threshold_n
+        cst[_kernel.FT_U] = g.target_force_uncoordinated_n
+        cst[_kernel.FT_C] = g.target_force_coordinated_n
+        cst[_kernel.MOD_A], cst[_kernel.MOD_B] = g.modulation_a_n, g.modulation_b_n
+        cst[_kernel.MIN_SEP] = g.min_palm_separation_m
+        cst[_kernel.REL_MARGIN] = c.release_margin_m
+        cst[_kernel.FETCH_TOL] = c.fetch_tolerance_m
+        cst[_kernel.FETCH_LIM] = m.fetch_cue_limit_n
+        cst[_kernel.ROLL_DZ], cst[_kernel.YAW_DZ] = self.roll_dz, self.yaw_dz
+        cst[_kernel.OMEGA_LIM], cst[_kernel.SQUEEZE_LIM] = self.omega_lim, self.squeeze_lim
+        cst[_kernel.BASIS_MIN] = a.damping_basis_min_speed_m_per_s
+        cst[_kernel.FORCE_ON] = float(self.force_assistance)
+        cst[_kernel.COORD_ON] = float(self.coordination)
+        cst[_kernel.J] = float(self.j)
+        cst[_kernel.LATCH] = float(c.latch_center_offset)
+        self._cst = cst
+        self._vec = np.array((self.k_o, self.d_o, self.A, self.A_c, self.A_d, self.P,
+                              self.x_o), dtype=float)
 
     # ------------------------------------------------------------------ state
 
@@ -172,7 +198,54 @@ class SharedControl:
     # ------------------------------------------------------------------ the tick
 
     def step(self, state: StrategyState, obs: Observation, dt_s: float):
-        """One control tick. Returns (new_state, Command, Telemetry)."""
+        """One control tick. Returns (new_state, Command, Telemetry).
+
+        Runs the compiled kernel (:mod:`fourarm.strategies.kernel`); ``step_reference`` is the
+        same tick in readable numpy, the specification the kernel is tested against."""
+        if obs.sample_t_s is not None or any(a is None for a in (
+                obs.palm_position_m, obs.palm_velocity_m_s, obs.palm_quat_wxyz,
+                obs.palm_angvel_rad_s, obs.palm_force_n, obs.xi, obs.xi_dot)):
+            reason = self._invalid_reason(obs)
+            if reason:
+                return self._hold(state, obs, reason)
+        win = state.window_n.copy()
+        e = state.damping_dir.copy()
+        x0d = state.distance_latched_m.copy()
+        off = state.center_offset_m.copy()
+        fetched = np.array((float(state.fetched[0]), float(state.fetched[1])))
+        vd, wd, f, t = (np.empty((2, 3)) for _ in range(4))
+        taud, taum = np.empty((2, 5)), np.empty((2, 5))
+        fn, fd, mu, whtel = np.empty(2), np.empty(2), np.empty(2), np.empty(2)
+        attr, zod = np.empty((2, 3)), np.empty((2, 3))
+        misc = np.empty(3)
+        mode, count, index, once, grasped = _kernel.tick(
+            self._cst, self._vec, self.z_od, self.k_m, self.d_m, self.haptic_limit,
+            self.effort_limit, self.Yp_u, self.Yp_c, self.YF_u, self.YF_c, self.Omega,
+            _kernel.MODE_CODES[state.mode], win, state.window_count, state.window_index, e,
+            x0d, off, fetched, state.has_grasped_once,
+            obs.palm_position_m, obs.palm_velocity_m_s, obs.palm_quat_wxyz,
+            obs.palm_angvel_rad_s, obs.palm_force_n, obs.xi, obs.xi_dot, dt_s,
+            vd, wd, f, t, taud, taum, fn, fd, mu, attr, zod, whtel, misc)
+        if mode < 0:  # non-finite input or non-unit quaternion: say which, and hold
+            return self._hold(state, obs, self._invalid_reason(obs) or "invalid input")
+        mode_name = _kernel.MODE_NAMES[mode]
+        fetched_t = (bool(fetched[0]), bool(fetched[1]))
+        new_state = StrategyState(
+            mode=mode_name, window_n=win, window_count=count, window_index=index,
+            damping_dir=e, distance_latched_m=x0d, center_offset_m=off, fetched=fetched_t,
+            has_grasped_once=once)
+        cmd = Command(vd, wd, f, t, taud, taum)
+        tel = Telemetry(
+            mode=mode_name, grasped=grasped, coordinated=mode in (1, 2), input_valid=True,
+            hold_reason="", force_normal_meas_n=fn, force_normal_des_n=fd,
+            force_window_mean_n=mu, attractor_m=attr, palm_normal_desired=zod,
+            squeeze_rate_m_s=float(misc[0]), self_rotation_rad_s=whtel,
+            distance_norm_m=float(misc[1]),
+            release_distance_m=float(misc[2]) if once else float("nan"), fetched=fetched_t)
+        return new_state, cmd, tel
+
+    def step_reference(self, state: StrategyState, obs: Observation, dt_s: float):
+        """One control tick in readable numpy (the specification of ``step``)."""
         reason = self._invalid_reason(obs)
         if reason:
             return self._hold(state, obs, reason)
