@@ -26,11 +26,6 @@ def norm3(a: np.ndarray) -> float:
     return math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
 
 
-def skew(a: np.ndarray) -> np.ndarray:
-    """[a]x, the matrix with [a]x b = a x b."""
-    return np.array(((0.0, -a[2], a[1]), (a[2], 0.0, -a[0]), (-a[1], a[0], 0.0)))
-
-
 def quat_mul(p: np.ndarray, q: np.ndarray) -> np.ndarray:
     """Hamilton product p * q (wxyz)."""
     pw, px, py, pz = p[0], p[1], p[2], p[3]

@@ -43,6 +43,7 @@ from fourarm.params.model import Params
 
 LEFT, RIGHT = 0, 1
 VISUAL_NOISE_M = 0.001
+_DAMPING_TIME_S = np.array((0.03, 0.03, 0.01, 0.01, 0.01))  # leg damping D = c K (s)
 GRASP_ABOVE_CENTRE_M = 0.015  # palms a little above the object's centre: edges clear supports
 
 
@@ -99,6 +100,8 @@ class VirtualParticipant:
         self.fatigue = FatigueBank(rates_f, rates_r)  # (2 feet, 5 joint groups)
         self.activation = np.zeros((2, 5))
         self.k0 = np.array(pp.leg_stiffness)
+        self._k_cap = np.array((2500.0, 2500.0, 60.0, 40.0, 25.0)) * (
+            1.0 + pp.stiffness_gain_at_mvc)
         self.yaw_lim = math.radians(pp.yaw_range_deg)
         # plan
         self.steps = [("grasp", "start"), ("carry", "front"), ("screws", None),
@@ -514,9 +517,8 @@ class VirtualParticipant:
             # stiffening below resists; keep it within 10 deg beyond
             eq[4] = min(max(eq[4], lo - math.radians(10.0)), hi + math.radians(10.0))
             k = self.k0 * (1.0 + self.pp.stiffness_gain_at_mvc * self.activation[i])
-            k = np.minimum(k, (2500.0, 2500.0, 60.0, 40.0, 25.0) * np.array(
-                1.0 + self.pp.stiffness_gain_at_mvc))
-            d = np.array((0.03, 0.03, 0.01, 0.01, 0.01)) * k
+            k = np.minimum(k, self._k_cap)
+            d = _DAMPING_TIME_S * k
             d[2:] = np.minimum(d[2:], 0.8)  # keep the 200 Hz foot loop well damped
             tau = k * (eq - xi[i]) - d * xid[i]
             over = np.abs(xi[i][4]) - (internal if (xi[i][4] > 0) == (i == RIGHT) else external)

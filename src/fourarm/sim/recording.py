@@ -11,17 +11,11 @@ from pathlib import Path
 
 import numpy as np
 
+from fourarm.control.spatial import quat_to_matrix
 from fourarm.params.geometry import SCALE_HALF_M
 from fourarm.sim.kinematics import dh_joint_origins
 
 SIDES = ("left", "right")
-
-
-def _rot(quat_wxyz) -> np.ndarray:
-    w, x, y, z = quat_wxyz
-    return np.array(((1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)),
-                     (2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)),
-                     (2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y))))
 
 
 def write_rerun(result, path: Path, every_ticks: int = 8) -> None:
@@ -52,7 +46,7 @@ def write_rerun(result, path: Path, every_ticks: int = 8) -> None:
         for side in SIDES:
             b = bases[side]
             joints = np.array([log[f"q_{side}_{j}"][k] for j in range(1, 8)], dtype=float)
-            pts = dh_joint_origins(joints) @ _rot(b[3:]).T + b[:3]
+            pts = dh_joint_origins(joints) @ quat_to_matrix(b[3:]).T + b[:3]
             palm = [log[f"x_{side}_{a}"][k] for a in "xyz"]
             rec.log(f"world/arm_{side}", rr.LineStrips3D([np.vstack((pts, palm))], radii=0.03,
                                                          colors=[[240, 140, 30]]))

@@ -20,6 +20,7 @@ import numpy as np
 from fourarm import __version__
 from fourarm.errors import SimulationError
 from fourarm.params import STRATEGIES, Params, params_to_toml
+from fourarm.progress import progress_bar
 from fourarm.sim.loop import ClosedLoop
 from fourarm.task.metrics import trial_metrics
 from fourarm.task.monitor import current_subtask, detect_subtasks, geometry_from_params
@@ -49,21 +50,6 @@ def make_operator(name, p: Params, seed: int = 0):
     return VirtualParticipant(load_participant(name), p, seed)
 
 
-def _progress_bar(label: str):
-    t0 = time.monotonic()
-
-    def show(done: int, total: int) -> None:
-        frac = done / max(total, 1)
-        el = time.monotonic() - t0
-        eta = el / frac - el if frac > 0 else float("nan")
-        bar = "#" * int(30 * frac)
-        sys.stderr.write(f"\r{label} [{bar:<30}] {100 * frac:5.1f}%  ETA {eta:5.0f} s")
-        if done >= total:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
-    return show
-
-
 def run_trial(p: Params, seed: int = 0, participant: str = "default",
               max_time_s: float = 300.0, progress: bool = False, frame_callback=None,
               frame_every: int = 0) -> TrialResult:
@@ -71,7 +57,7 @@ def run_trial(p: Params, seed: int = 0, participant: str = "default",
     op = make_operator(participant, p, seed)
     loop = ClosedLoop(p, op, seed=seed, max_time_s=max_time_s)
     participant = getattr(op, "name", str(participant))
-    show = _progress_bar(f"{p.strategy:>3}") if progress else None
+    show = progress_bar(f"{p.strategy:>3}") if progress else None
     t0 = time.perf_counter()
     for k in range(loop.n_ticks):
         loop.tick()

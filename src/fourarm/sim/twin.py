@@ -8,8 +8,6 @@ forces and torques of the foot on the platform joints.
 
 from __future__ import annotations
 
-import math
-
 import mujoco
 import numpy as np
 
@@ -286,8 +284,3 @@ class DigitalTwin:
         self.data.qpos[a + 3:a + 7] = quat_wxyz
         dof = self.model.jnt_dofadr[self.model.joint("object").id]
         self.data.qvel[dof:dof + 6] = 0.0
-
-
-def angle_between(a: np.ndarray, b: np.ndarray) -> float:
-    c = float(np.dot(a, b) / (np.linalg.norm(a) * np.linalg.norm(b)))
-    return math.acos(max(-1.0, min(1.0, c)))

@@ -41,7 +41,6 @@ from fourarm.strategies.types import (
     Telemetry,
 )
 
-_ZERO3 = np.zeros(3)
 _OBS_FIELDS = ("palm_position_m", "palm_velocity_m_s", "palm_quat_wxyz", "palm_angvel_rad_s",
                "palm_force_n", "xi", "xi_dot")
 

@@ -14,13 +14,13 @@ import csv
 import json
 import os
 import shutil
-import sys
 import time
 import traceback
 from dataclasses import asdict
 from pathlib import Path
 
 from fourarm.errors import ConfigError
+from fourarm.progress import progress_bar
 from fourarm.study.design import TrialSpec, make_design, write_design
 
 METRIC_COLUMNS = (
@@ -65,18 +65,6 @@ def run_one(spec_dict: dict, out_dir: str, max_time_s: float, population: dict) 
         return {"key": spec.key, "status": "failed", "error": str(exc)}
 
 
-def _progress(done: int, total: int, t0: float, failed: int) -> None:
-    frac = done / max(total, 1)
-    el = time.monotonic() - t0
-    eta = el / frac - el if frac > 0 else float("nan")
-    bar = "#" * int(30 * frac)
-    sys.stderr.write(f"\rtrials [{bar:<30}] {done}/{total}  failed {failed}  "
-                     f"elapsed {el:5.0f} s  ETA {eta:5.0f} s")
-    if done >= total:
-        sys.stderr.write("\n")
-    sys.stderr.flush()
-
-
 def run_study(out: Path, n_participants: int = 12, strategies: list[str] | None = None,
               seed: int = 0, workers: int | None = None, ray_address: str | None = None,
               resume: bool = False, training: bool = False, max_time_s: float = 300.0,
@@ -112,10 +100,11 @@ def run_study(out: Path, n_participants: int = 12, strategies: list[str] | None 
     todo = [s for s in specs if not trial_complete(out / "trials" / s.key)]
     population = {"n": n_participants, "seed": seed}
     t0 = time.monotonic()
+    bar = progress_bar("trials")
     done = len(specs) - len(todo)
     failed = 0
     if progress:
-        _progress(done, len(specs), t0, failed)
+        bar(done, len(specs), f"{done}/{len(specs)} failed {failed}")
     args = [(asdict(s), str(out), max_time_s, population) for s in todo]
     if ray_address is not None:
         def tick(r):
@@ -123,7 +112,7 @@ def run_study(out: Path, n_participants: int = 12, strategies: list[str] | None 
             failed += r["status"] != "ok"
             done += 1
             if progress:
-                _progress(done, len(specs), t0, failed)
+                bar(done, len(specs), f"{done}/{len(specs)} failed {failed}")
 
         _run_ray(args, ray_address, workers, tick)
     else:
@@ -136,7 +125,7 @@ def run_study(out: Path, n_participants: int = 12, strategies: list[str] | None 
                 failed += r["status"] != "ok"
                 done += 1
                 if progress:
-                    _progress(done, len(specs), t0, failed)
+                    bar(done, len(specs), f"{done}/{len(specs)} failed {failed}")
     rows = collect_metrics(out, specs)
     summary = {"trials": len(specs), "failed": failed, "rows": len(rows),
                "wall_s": time.monotonic() - t0}
