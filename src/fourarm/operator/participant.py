@@ -34,7 +34,6 @@ from fourarm.operator.motor import (
     FatigueBank,
     fitts_time,
     minimum_jerk,
-    signal_dependent_noise,
 )
 from fourarm.operator.population import ParticipantParams
 from fourarm.operator.scripted import feet_for_attractors
@@ -44,6 +43,7 @@ from fourarm.params.model import Params
 LEFT, RIGHT = 0, 1
 VISUAL_NOISE_M = 0.001
 _DAMPING_TIME_S = np.array((0.03, 0.03, 0.01, 0.01, 0.01))  # leg damping D = c K (s)
+SLIP_FILTER_S = 0.0975  # time constant of the seen-slip low-pass (0.05 per 5 ms step)
 GRASP_ABOVE_CENTRE_M = 0.015  # palms a little above the object's centre: edges clear supports
 
 
@@ -68,7 +68,13 @@ class VirtualParticipant:
         self.pp = pp
         self.name = pp.name
         self.p = trained
-        self.dt = trained.timing.control_dt_s
+        # two rates: the planning layer (senses, task plan, equilibrium command) every
+        # ``plan_every`` control ticks, the legs (impedance, noise, fatigue) every tick
+        self.dt_legs = trained.timing.control_dt_s
+        self.plan_every = max(1, int(round(pp.planning_period_s / self.dt_legs)))
+        self.dt = self.plan_every * self.dt_legs  # planning period (s)
+        self._tick = 0
+        self.xi_eq = np.zeros((2, 5))
         m = trained.mapping
         self.Yu = pose_map_uncoordinated(m)
         self.Yc = pose_map_coordinated(m)
@@ -134,8 +140,12 @@ class VirtualParticipant:
         self.hand_torque = np.zeros(3)
         self.done = False
         self.rng = np.random.default_rng([rng_seed, 17])
-        self.effort_integral = 0.0
-        self.peak_fatigue = 0.0
+        # motor noise has its own stream, drawn a planning period at a time: (ticks, foot,
+        # [multiplicative, floor], joint)
+        self.leg_rng = np.random.default_rng([rng_seed, 18])
+        self.leg_noise = np.zeros((self.plan_every, 2, 2, 5))
+        self.noise_floor = pp.force_noise_floor_n * np.array((1, 1, 0.1, 0.1, 0.1))
+        self.leg_acc = np.zeros(2)  # [integrated activation (s), peak fatigue]
         self.mode_switches = 0
         self._last_mode = "individual"
         self._grasp_stage = "approach"
@@ -205,7 +215,23 @@ class VirtualParticipant:
     # ------------------------------------------------------------ the tick
 
     def act(self, percept, rng) -> np.ndarray:
+        """Foot forces (2, 5) for this control tick: a planning update every ``plan_every``
+        ticks, the legs every tick (``fourarm.sim.fastloop`` runs the legs compiled)."""
+        k = self._tick % self.plan_every
+        if k == 0:
+            self.plan(percept)
+        self._tick += 1
+        return self._legs(percept.xi, percept.xi_dot, self.leg_noise[k])
+
+    def plan(self, percept) -> None:
+        """The planning layer: senses, task plan, the equilibrium command ``xi_eq`` (2, 5) and
+        the hands' wrench, held until the next update; draws the legs' noise for the period."""
         t = percept.t_s
+        # felt pose and rendered torque reach planning late; the legs' intrinsic stiffness
+        # acts on the current pose (mechanics, no delay)
+        self.proprio.push((percept.xi.copy(), percept.xi_dot.copy(),
+                           percept.tau_rendered.copy()))
+        self.leg_noise = self.leg_rng.standard_normal((self.plan_every, 2, 2, 5))
         palms, obj, quat, scale, mode = self._see(percept)
         w, x, y, z = quat
         row_y = np.array((2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)))
@@ -249,9 +275,8 @@ class VirtualParticipant:
             targets = self.rest.copy()
             if np.linalg.norm(palms - self.rest, axis=1).max() < 0.03:
                 self._advance(t)
-        xi_eq = self._equilibrium(t, targets, palms, obj, coordinated, mode, roll_rate,
-                                  open_grasp)
-        return self._legs(percept, xi_eq)
+        self.xi_eq = self._equilibrium(t, targets, palms, obj, coordinated, mode, roll_rate,
+                                       open_grasp)
 
     # ------------------------------------------------------------ steps
 
@@ -401,7 +426,8 @@ class VirtualParticipant:
     def _update_slip(self, palms, obj):
         """Seen slip: the object's height relative to the palms, low-passed (0.1 s), over 0.5 s."""
         rel = obj[2] - palms[:, 2].mean()
-        self.slip_rel = rel if self.slip_rel is None else self.slip_rel + 0.05 * (
+        a = 1.0 - math.exp(-self.dt / SLIP_FILTER_S)
+        self.slip_rel = rel if self.slip_rel is None else self.slip_rel + a * (
             rel - self.slip_rel)
         old = self.slip_hist.push(self.slip_rel)
         self.slip_rate = (self.slip_rel - old) / 0.5
@@ -499,16 +525,21 @@ class VirtualParticipant:
             return 0.0
         return math.copysign(self.roll_dz + abs(rate) / self.Yu[3, 3], rate)
 
-    def _legs(self, percept, xi_eq) -> np.ndarray:
-        """Leg impedances around xi_eq, bounded by fatigue-limited capacity, with noise."""
-        # felt pose and rendered torque reach planning late; the intrinsic stiffness below acts
-        # on the current pose (mechanics, no delay)
-        self.proprio.push((percept.xi.copy(), percept.xi_dot.copy(),
-                           percept.tau_rendered.copy()))
-        xi, xid = percept.xi, percept.xi_dot
+    def legs_constants(self) -> tuple[np.ndarray, ...]:
+        """What the compiled legs need (``fourarm.sim.fastloop.legs_tick``)."""
+        pp = self.pp
+        scal = np.array((pp.stiffness_gain_at_mvc, self.yaw_lim, pp.motor_noise_k,
+                         self.dt_legs, self.fatigue.l_d, self.fatigue.l_r, self.fatigue.rest))
+        vec = np.array((self.k0, self._k_cap, _DAMPING_TIME_S, self.mvc, self.noise_floor))
+        return scal, vec
+
+    def _legs(self, xi, xid, noise) -> np.ndarray:
+        """Leg impedances around ``xi_eq``, bounded by fatigue-limited capacity, with
+        signal-dependent noise (``noise`` (2, 2, 5) standard normals). The readable reference
+        of ``fourarm.sim.fastloop.legs_tick`` (tested equal)."""
         out = np.zeros((2, 5))
         for i in (LEFT, RIGHT):
-            eq = xi_eq[i].copy()
+            eq = self.xi_eq[i].copy()
             # the foot's own range: internal rotation is small (left foot: negative yaw)
             internal = self.yaw_lim
             external = 2.0 * self.yaw_lim
@@ -527,19 +558,27 @@ class VirtualParticipant:
                                         xi[i][4])
             cap = self.mvc * self.fatigue.capacity[i]
             tau = np.clip(tau, -cap, cap)
-            tau = signal_dependent_noise(tau, self.pp.motor_noise_k, self.rng,
-                                         self.pp.force_noise_floor_n * np.array(
-                                             (1, 1, 0.1, 0.1, 0.1)))
+            # signal-dependent noise (Harris & Wolpert 1998) plus a constant floor
+            tau = tau * (1.0 + self.pp.motor_noise_k * noise[i, 0]) + \
+                self.noise_floor * noise[i, 1]
             self.activation[i] = np.minimum(np.abs(tau) / self.mvc, 1.0)
             out[i] = tau
-        self.fatigue.step(self.activation, self.dt)
-        self.effort_integral += float(np.sum(self.activation)) * self.dt
-        self.peak_fatigue = max(self.peak_fatigue, float(1.0 - self.fatigue.capacity.min()))
+        self.fatigue.step(self.activation, self.dt_legs)
+        self.leg_acc[0] += float(np.sum(self.activation)) * self.dt_legs
+        self.leg_acc[1] = max(self.leg_acc[1], float(1.0 - self.fatigue.capacity.min()))
         return out
 
     def hands(self):
         """(force N, torque N·m) the hands apply on the object, world frame, at its centre."""
         return self.hand_force.copy(), self.hand_torque.copy()
+
+    @property
+    def effort_integral(self) -> float:
+        return float(self.leg_acc[0])
+
+    @property
+    def peak_fatigue(self) -> float:
+        return float(self.leg_acc[1])
 
     def workload_proxies(self) -> dict:
         return {"foot_effort_integral_s": self.effort_integral,

@@ -44,6 +44,12 @@ class ParticipantParams:
                                src="90-150 ms (ref-data §5)")
     proprio_delay_s: float = _f(0.06, lo=0.0, hi=0.3, doc="proprioceptive delay",
                                 src="~60 ms (Cross et al. 2019)")
+    planning_period_s: float = _f(
+        0.02, lo=0.005, hi=0.1,
+        doc="period of the planning layer (vision, task plan, equilibrium command), rounded to "
+        "whole control periods; the legs' impedance, noise and fatigue run every control tick",
+        src="visuomotor corrections are intermittent at ~2-10 Hz (Miall, Weir & Stein 1993; "
+        "Loram et al. 2011); 50 Hz is above that, so the layer is continuous in effect (ours)")
     reaction_time_s: float = _f(0.38, lo=0.1, hi=1.5, doc="decision to act on a seen event",
                                 src="foot brake reaction 0.32-0.45 s")
     fatigue_scale: float = _f(1.0, lo=0.2, hi=5.0, doc="multiplies the F rates",

@@ -19,6 +19,7 @@ from fourarm.params.model import Params
 from fourarm.sim.ik import solve_palm_pose
 from fourarm.sim.twin import DigitalTwin
 from fourarm.strategies import Observation, SharedControl
+from fourarm.strategies.kernel import MODE_CODES, MODE_NAMES
 from fourarm.strategies.types import Telemetry
 
 SIDE_NAMES = ("left", "right")
@@ -70,7 +71,7 @@ class TrialLog:
         self.columns = _columns()
         self.index = {c: i for i, c in enumerate(self.columns)}
         self.data = np.zeros((n_rows, len(self.columns)))
-        self.modes: list[str] = []
+        self.mode_codes = np.zeros(n_rows, dtype=np.int64)  # kernel.MODE_NAMES index
         self.n = 0
 
     def slice(self, name: str) -> int:
@@ -80,7 +81,7 @@ class TrialLog:
         d = {c: self.data[: self.n, i] for i, c in enumerate(self.columns)}
         for c in ("grasped", "coordinated", "input_valid"):
             d[c] = d[c].astype(bool)
-        d["mode"] = np.array(self.modes[: self.n], dtype=object)
+        d["mode"] = np.array(MODE_NAMES, dtype=object)[self.mode_codes[: self.n]]
         return d
 
 
@@ -113,6 +114,7 @@ class ClosedLoop:
         self.telemetry: Telemetry | None = None
         self.tick_count = 0
         self.hand = (np.zeros(3), np.zeros(3))
+        self._fast = None
 
     # ------------------------------------------------------------------
 
@@ -130,6 +132,10 @@ class ClosedLoop:
                        self.last_tau_m.copy(), self.mode)
 
     def tick(self) -> Telemetry:
+        """One control tick in readable Python: the specification of :meth:`advance`."""
+        if self._fast is not None:
+            raise RuntimeError("ClosedLoop.tick() after advance(): the compiled path owns "
+                               "the state of this loop")
         tw = self.twin
         arms = [a.read() for a in tw.arms]
         plats = [pf.read() for pf in tw.platforms]
@@ -200,8 +206,55 @@ class ClosedLoop:
             row[ix[f"tau_d_{s}_1"]:ix[f"tau_d_{s}_1"] + 5] = cmd.platform_torque_reflected[i]
             row[ix[f"tau_m_{s}_1"]:ix[f"tau_m_{s}_1"] + 5] = cmd.platform_torque_command[i]
             row[ix[f"foot_{s}_1"]:ix[f"foot_{s}_1"] + 5] = foot[i]
-        log.modes.append(tel.mode)
+        log.mode_codes[log.n] = MODE_CODES[tel.mode]
         log.n += 1
+
+    def advance(self, max_ticks: int) -> int:
+        """Up to ``max_ticks`` ticks through the compiled loop (``fourarm.sim.fastloop``),
+        the same ticks as :meth:`tick` (tested), stopping early at the time limit or when the
+        operator is done. Returns the number of ticks run. Falls back to :meth:`tick` where
+        MuJoCo's C library cannot be linked."""
+        from fourarm.sim import fastloop
+
+        if not fastloop.AVAILABLE:
+            n = 0
+            while n < max_ticks and self.tick_count < self.n_ticks:
+                self.tick()
+                n += 1
+                if getattr(self.operator, "done", False):
+                    break
+            return n
+        if self._fast is None:
+            self._fast = fastloop.FastDriver(self)
+            self._fast.first_half()
+        drv, op = self._fast, self.operator
+        done = 0
+        while done < max_ticks and self.tick_count < self.n_ticks:
+            left = min(max_ticks - done, self.n_ticks - self.tick_count)
+            percept = drv.percept()
+            if drv.planner:
+                k = op._tick % op.plan_every
+                if k == 0:
+                    op.plan(percept)
+                n = 1 if getattr(op, "done", False) else min(op.plan_every - k, left)
+                noise = op.leg_noise[k:k + n]
+                op._tick += n
+                foot = None
+            else:
+                foot = np.asarray(op.act(percept, self.rng), dtype=float)
+                n, noise = 1, None
+            hands = getattr(op, "hands", None)
+            if hands is not None and self.twin.has_object:
+                hf, ht = hands()
+                self.twin.apply_object_wrench(np.nan_to_num(hf), np.nan_to_num(ht))
+                self.hand = (hf, ht)
+                drv.hand[:3], drv.hand[3:] = hf, ht
+            drv.run(n, foot, noise, getattr(op, "screws_done", 0))
+            done += n
+            self.tick_count += n
+            if getattr(op, "done", False):
+                break
+        return done
 
     def run(self, until=None, progress=None) -> None:
         """Tick until the time limit, or until ``until(loop)`` returns True."""

@@ -59,14 +59,20 @@ def run_trial(p: Params, seed: int = 0, participant: str = "default",
     participant = getattr(op, "name", str(participant))
     show = progress_bar(f"{p.strategy:>3}") if progress else None
     t0 = time.perf_counter()
-    for k in range(loop.n_ticks):
-        loop.tick()
+    framing = frame_callback is not None and frame_every > 0
+    next_frame = 0  # a frame after ticks 0, frame_every, 2 frame_every, ... (0-based)
+    while loop.tick_count < loop.n_ticks:
+        stop = min(loop.n_ticks, loop.tick_count + 400)
+        if framing:
+            stop = min(stop, next_frame + 1)
+        loop.advance(stop - loop.tick_count)
         if getattr(op, "done", False):
             break
-        if frame_callback is not None and frame_every and k % frame_every == 0:
+        if framing and loop.tick_count == next_frame + 1:
             frame_callback(loop)
-        if show and k % 400 == 0:
-            show(k, loop.n_ticks)
+            next_frame += frame_every
+        if show:
+            show(loop.tick_count, loop.n_ticks)
     if show:
         show(loop.n_ticks, loop.n_ticks)
     wall = time.perf_counter() - t0

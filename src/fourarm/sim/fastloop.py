@@ -1,0 +1,482 @@
+"""The closed loop compiled: ports, strategy tick, legs, log row and physics in one numba call.
+
+``ClosedLoop.tick`` (``fourarm.sim.loop``) is the readable specification of one control tick:
+read both arms and both platforms through their ports, step the strategy, write the joint and
+platform torques, apply the operator's feet and hands, log a row, advance the physics. This
+module computes the same tick on flat arrays, calling MuJoCo's C library directly
+(``mj_step``, ``mj_jacSite``, ``mju_mat2Quat``) so that no Python runs between physics steps.
+``tests/test_fastloop.py`` checks that both paths give the same trial log.
+
+A call of :func:`run_ticks` finishes ``n`` ticks whose first half (ports and strategy) is
+already done, and does the first half of the next one, so that the operator's planning layer
+(Python, between calls) sees the percept of its tick exactly as in the reference loop.
+The virtual participant's legs (impedance, noise, fatigue) run inside, every tick
+(:func:`legs_tick`, tested equal to ``VirtualParticipant._legs``).
+"""
+
+from __future__ import annotations
+
+import glob
+import math
+import os
+
+import mujoco
+import numpy as np
+from numba import njit, types
+
+from fourarm.strategies import kernel as _k
+
+GRAVITY_M_S2 = 9.81
+
+
+def _load_mujoco_library() -> bool:
+    """Make libmujoco's symbols visible to numba's linker; False where it cannot be found."""
+    import llvmlite.binding as llvm
+
+    here = os.path.dirname(mujoco.__file__)
+    for pattern in ("libmujoco.so*", "libmujoco*.dylib", "mujoco*.dll"):
+        found = sorted(glob.glob(os.path.join(here, pattern)))
+        if found:
+            llvm.load_library_permanently(found[0])
+            return True
+    return False
+
+
+AVAILABLE = _load_mujoco_library()
+
+# MuJoCo's C API; pointers are passed as integers (same register class on x86-64 and arm64).
+_mj_step = types.ExternalFunction("mj_step", types.void(types.intp, types.intp))
+_mj_jac_site = types.ExternalFunction(
+    "mj_jacSite", types.void(types.intp, types.intp, types.intp, types.intp, types.intc))
+_mju_mat2quat = types.ExternalFunction("mju_mat2Quat", types.void(types.intp, types.intp))
+
+# integer state (``ist``)
+(I_MODE, I_COUNT, I_INDEX, I_ONCE, I_GRASPED, I_VALID, I_AGE_L, I_AGE_R, I_LOG_N,
+ I_STEPS_LEFT, N_IST) = range(11)
+# float state (``fst``)
+F_SCALE, F_T0, F_DT, F_SCALE_A, F_D2, F_TIME, F_PHYS_DT, N_FST = range(8)
+# per-arm indices (``arm_i`` rows): qadr 0-6, dadr 7-13, actuators 14-20, then these
+A_PALM, A_FT, A_FORCE, N_ARM_I = 21, 22, 23, 24
+# per-arm floats (``arm_f`` rows): bias 0-2, torque limit 3-9, q_rest 10-16, then these
+A_MASS, A_ALPHA, A_KNS, A_DNS, A_NOISE, N_ARM_F = 17, 18, 19, 20, 21, 22
+# per-platform indices (``plat_i`` rows): qadr 0-4, dadr 5-9, motor 10-14, foot 15-19
+# global indices (``gi``)
+G_OBJECT, G_SCALE, G_SUBSTEPS, G_NV, N_GI = range(5)
+# leg scalars (``lscal``), see VirtualParticipant.legs_constants
+L_GAIN, L_YAW, L_NOISE_K, L_DT, L_LD, L_LR, L_REST = range(7)
+# leg vectors (``lvec`` rows)
+LV_K0, LV_KCAP, LV_DTIME, LV_MVC, LV_FLOOR = range(5)
+
+
+@njit(cache=True)
+def legs_tick(xi, xid, xi_eq, lscal, lvec, act, m_a, m_f, m_r, f_rate, r_rate, noise, out,
+              acc):
+    """``VirtualParticipant._legs`` compiled: foot forces ``out`` (2, 5); ``act``, the fatigue
+    compartments and ``acc`` = [integrated activation, peak fatigue] updated in place."""
+    yaw = lscal[L_YAW]
+    lim10 = math.radians(10.0)
+    for i in range(2):
+        internal = yaw
+        external = 2.0 * yaw
+        if i == 1:
+            lo, hi = -external, internal
+        else:
+            lo, hi = -internal, external
+        for r in range(5):
+            eq = xi_eq[i, r]
+            if r == 4:
+                eq = min(max(eq, lo - lim10), hi + lim10)
+            k = lvec[LV_K0, r] * (1.0 + lscal[L_GAIN] * act[i, r])
+            k = min(k, lvec[LV_KCAP, r])
+            d = lvec[LV_DTIME, r] * k
+            if r >= 2:
+                d = min(d, 0.8)
+            out[i, r] = k * (eq - xi[i, r]) - d * xid[i, r]
+        x4 = xi[i, 4]
+        over = abs(x4) - (internal if (x4 > 0) == (i == 1) else external)
+        if over > 0:
+            out[i, 4] -= math.copysign(0.5 * (math.exp(over / math.radians(3.0)) - 1.0), x4)
+        for r in range(5):
+            cap = lvec[LV_MVC, r] * (m_a[i, r] + m_r[i, r])
+            tau = min(max(out[i, r], -cap), cap)
+            tau = tau * (1.0 + lscal[L_NOISE_K] * noise[i, 0, r]) + \
+                lvec[LV_FLOOR, r] * noise[i, 1, r]
+            act[i, r] = min(abs(tau) / lvec[LV_MVC, r], 1.0)
+            out[i, r] = tau
+    dt = lscal[L_DT]
+    total_act = 0.0
+    min_cap = 1e300
+    for i in range(2):
+        for r in range(5):
+            tl = min(max(act[i, r], 0.0), 1.0)
+            ma, mf, mr = m_a[i, r], m_f[i, r], m_r[i, r]
+            if ma < tl:
+                c = min(lscal[L_LD] * (tl - ma), lscal[L_LD] * mr)
+            else:
+                c = lscal[L_LR] * (tl - ma)
+            rr = r_rate[i, r] * (lscal[L_REST] if tl <= 1e-3 else 1.0)
+            f = f_rate[i, r]
+            da = c - f * ma
+            df = f * ma - rr * mf
+            dr = -c + rr * mf
+            ma = min(max(ma + dt * da, 0.0), 1.0)
+            mf = min(max(mf + dt * df, 0.0), 1.0)
+            mr = min(max(mr + dt * dr, 0.0), 1.0)
+            tot = ma + mf + mr
+            m_a[i, r], m_f[i, r], m_r[i, r] = ma / tot, mf / tot, mr / tot
+            min_cap = min(min_cap, m_a[i, r] + m_r[i, r])
+    for i in range(2):
+        for r in range(5):
+            total_act += act[i, r]
+    acc[0] += total_act * dt
+    acc[1] = max(acc[1], 1.0 - min_cap)
+
+
+@njit(cache=True)
+def _first_half(mp, dp, qpos, qvel, ctrl, site_xpos, site_xmat, sensordata, gi, fst, ist,
+                arm_i, arm_f, bias_est, filt, null_t, jp, jr, jac, plat_i, plat_f,
+                cst, vec, zod_fixed, k_m, d_m, haptic, effort, Yp_u, Yp_c, YF_u, YF_c, Om,
+                win, e, x0d, off, fetched, ft_noise,
+                x, v, q, w, F, xi, xid, jq,
+                vd, wd, f, t, taud, taum, fn, fd, mu, attr, zod, whtel, misc):
+    """Ports read -> strategy tick (or hold) -> joint and platform torques written."""
+    nv = gi[G_NV]
+    qd = np.empty(7)
+    for i in range(2):
+        ai = arm_i[i]
+        _mj_jac_site(mp, dp, jp.ctypes.data, jr.ctypes.data, ai[A_PALM])
+        for c in range(7):
+            col = ai[7 + c]
+            for r in range(3):
+                jac[i, r, c] = jp[r * nv + col]
+                jac[i, 3 + r, c] = jr[r * nv + col]
+            qd[c] = qvel[col]
+            jq[i, c] = qpos[ai[c]]
+        for r in range(6):
+            s = 0.0
+            for c in range(7):
+                s += jac[i, r, c] * qd[c]
+            if r < 3:
+                v[i, r] = s
+            else:
+                w[i, r - 3] = s
+        ps = ai[A_PALM]
+        for r in range(3):
+            x[i, r] = site_xpos[ps, r]
+        _mju_mat2quat(q[i].ctypes.data, site_xmat.ctypes.data + ps * 9 * 8)
+        # F/T: raw + bias (+ noise), minus the tool's weight and the estimated bias, filtered
+        fs, fa = ai[A_FT], ai[A_FORCE]
+        mg = -GRAVITY_M_S2 * arm_f[i, A_MASS]
+        alpha = arm_f[i, A_ALPHA]
+        for r in range(3):
+            raw = sensordata[fa + r] + arm_f[i, r]
+            if arm_f[i, A_NOISE] > 0:
+                raw += arm_f[i, A_NOISE] * ft_noise[i, r]
+            g_sensor = site_xmat[fs, 6 + r] * mg  # R^T (0, 0, -m g)
+            filt[i, r] = (1.0 - alpha) * filt[i, r] + alpha * (raw + g_sensor - bias_est[i, r])
+        for r in range(3):
+            F[i, r] = -(site_xmat[fs, 3 * r] * filt[i, 0] + site_xmat[fs, 3 * r + 1] *
+                        filt[i, 1] + site_xmat[fs, 3 * r + 2] * filt[i, 2])
+    for i in range(2):
+        for r in range(5):
+            xi[i, r] = qpos[plat_i[i, r]]
+            xid[i, r] = qvel[plat_i[i, 5 + r]]
+    mode, count, index, once, grasped = _k.tick(
+        cst, vec, zod_fixed, k_m, d_m, haptic, effort, Yp_u, Yp_c, YF_u, YF_c, Om,
+        ist[I_MODE], win, ist[I_COUNT], ist[I_INDEX], e, x0d, off, fetched,
+        ist[I_ONCE] == 1, x, v, q, w, F, xi, xid, fst[F_DT],
+        vd, wd, f, t, taud, taum, fn, fd, mu, attr, zod, whtel, misc)
+    if mode >= 0:
+        ist[I_MODE], ist[I_COUNT], ist[I_INDEX] = mode, count, index
+        ist[I_ONCE] = 1 if once else 0
+        ist[I_GRASPED] = 1 if grasped else 0
+        ist[I_VALID] = 1
+    else:  # SharedControl._hold: zero desired motion, damping on the finite feedback only
+        ist[I_GRASPED] = 0
+        ist[I_VALID] = 0
+        for i in range(2):
+            fn[i] = np.nan
+            fd[i] = 0.0
+            for r in range(3):
+                vd[i, r] = 0.0
+                wd[i, r] = 0.0
+                attr[i, r] = np.nan
+                vv = v[i, r] if math.isfinite(v[i, r]) else 0.0
+                ww = w[i, r] if math.isfinite(w[i, r]) else 0.0
+                f[i, r] = -fst[F_D2] * vv
+                t[i, r] = -vec[_k.D_O, r] * ww
+            for r in range(5):
+                taud[i, r] = 0.0
+                xx = xid[i, r] if math.isfinite(xid[i, r]) else 0.0
+                taum[i, r] = min(max(-d_m[r] * xx, -effort[r]), effort[r])
+    # tau = J^T W + N^T (K (q_rest - q) - D qdot), clipped (SimArm.command_wrench)
+    for i in range(2):
+        ai = arm_i[i]
+        age = ist[I_AGE_L + i]
+        J = jac[i]
+        if age <= 0:
+            jjt = J @ J.T
+            for r in range(6):
+                jjt[r, r] += 1e-4
+            pinv = J.T @ np.linalg.inv(jjt)
+            null_t[i] = np.eye(7) - J.T @ pinv.T
+            age = 4
+        ist[I_AGE_L + i] = age - 1
+        post = np.empty(7)
+        for c in range(7):
+            post[c] = arm_f[i, A_KNS] * (arm_f[i, 10 + c] - jq[i, c]) - \
+                arm_f[i, A_DNS] * qvel[ai[7 + c]]
+        for c in range(7):
+            tau = 0.0
+            for r in range(3):
+                tau += J[r, c] * f[i, r] + J[3 + r, c] * t[i, r]
+            for k in range(7):
+                tau += null_t[i, c, k] * post[k]
+            lim = arm_f[i, 3 + c]
+            ctrl[ai[14 + c]] = min(max(tau, -lim), lim)
+    # platform torques plus the firmware's walls, clipped (SimPlatform.command_torque)
+    for i in range(2):
+        for r in range(5):
+            xv = xi[i, r]
+            over = abs(xv) - plat_f[2, r]
+            sign = 1.0 if xv > 0 else (-1.0 if xv < 0 else 0.0)
+            wall = -sign * plat_f[1, r] * over if over > 0 else 0.0
+            ctrl[plat_i[i, 10 + r]] = min(max(taum[i, r] + wall, -plat_f[0, r]), plat_f[0, r])
+
+
+@njit(cache=True)
+def run_ticks(n, begin, mp, dp, qpos, qvel, ctrl, site_xpos, site_xmat, sensordata, xpos,
+              xquat, gi, fst, ist, arm_i, arm_f, bias_est, filt, null_t, jp, jr, jac, plat_i,
+              plat_f, cst, vec, zod_fixed, k_m, d_m, haptic, effort, Yp_u, Yp_c, YF_u, YF_c,
+              Om, win, e, x0d, off, fetched, ft_noise,
+              x, v, q, w, F, xi, xid, jq, vd, wd, f, t, taud, taum, fn, fd, mu, attr, zod,
+              whtel, misc,
+              use_legs, foot_given, xi_eq, lscal, lvec, act, m_a, m_f, m_r, f_rate, r_rate,
+              leg_noise, leg_acc, screws_done, hand, log, log_mode):
+    """Finish ``n`` ticks (feet, log row, physics, scale) and do the first half of the next.
+    With ``begin`` the current tick's first half is done first. ``leg_noise`` (n, 2, 2, 5),
+    ``ft_noise`` (n + 1, 2, 3) hold the standard normals of the ticks in this call."""
+    if begin:
+        _first_half(mp, dp, qpos, qvel, ctrl, site_xpos, site_xmat, sensordata, gi, fst, ist,
+                    arm_i, arm_f, bias_est, filt, null_t, jp, jr, jac, plat_i, plat_f,
+                    cst, vec, zod_fixed, k_m, d_m, haptic, effort, Yp_u, Yp_c, YF_u, YF_c, Om,
+                    win, e, x0d, off, fetched, ft_noise[0], x, v, q, w, F, xi, xid, jq,
+                    vd, wd, f, t, taud, taum, fn, fd, mu, attr, zod, whtel, misc)
+    foot = np.empty((2, 5))
+    obj = gi[G_OBJECT]
+    for k in range(n):
+        if use_legs:
+            legs_tick(xi, xid, xi_eq, lscal, lvec, act, m_a, m_f, m_r, f_rate, r_rate,
+                      leg_noise[k], foot, leg_acc)
+        else:
+            for i in range(2):
+                for r in range(5):
+                    foot[i, r] = foot_given[i, r]
+        for i in range(2):
+            for r in range(5):
+                if not math.isfinite(foot[i, r]):
+                    foot[i, r] = 0.0
+                ctrl[plat_i[i, 15 + r]] = foot[i, r]
+        row_n = ist[I_LOG_N]
+        if row_n < log.shape[0]:
+            row = log[row_n]
+            row[0] = fst[F_TIME] - fst[F_T0]
+            row[1] = ist[I_GRASPED]
+            m = ist[I_MODE]
+            row[2] = 1.0 if (m == 1 or m == 2) else 0.0
+            row[3] = ist[I_VALID]
+            if obj >= 0:
+                for r in range(3):
+                    row[4 + r] = xpos[obj, r]
+                for r in range(4):
+                    row[7 + r] = xquat[obj, r]
+            row[11] = fst[F_SCALE]
+            row[12] = screws_done
+            for r in range(6):
+                row[13 + r] = hand[r]
+            c = 19
+            for i in range(2):
+                row[c] = fn[i]
+                row[c + 1] = fd[i]
+                c += 2
+                for r in range(3):
+                    row[c + r] = x[i, r]
+                    row[c + 3 + r] = attr[i, r]
+                    row[c + 6 + r] = vd[i, r]
+                    row[c + 12 + r] = v[i, r]
+                qw, qx, qy, qz = q[i, 0], q[i, 1], q[i, 2], q[i, 3]
+                row[c + 9] = 2 * (qx * qz + qw * qy)
+                row[c + 10] = 2 * (qy * qz - qw * qx)
+                row[c + 11] = 1 - 2 * (qx ** 2 + qy ** 2)
+                c += 15
+                for r in range(7):
+                    row[c + r] = jq[i, r]
+                c += 7
+                for r in range(5):
+                    row[c + r] = xi[i, r]
+                    row[c + 5 + r] = taud[i, r]
+                    row[c + 10 + r] = taum[i, r]
+                    row[c + 15 + r] = foot[i, r]
+                c += 20
+            log_mode[row_n] = ist[I_MODE]
+            ist[I_LOG_N] = row_n + 1
+        for _ in range(gi[G_SUBSTEPS]):
+            _mj_step(mp, dp)
+            fst[F_TIME] += fst[F_PHYS_DT]  # what mj_step does to d.time
+        raw = sensordata[gi[G_SCALE]] / GRAVITY_M_S2
+        fst[F_SCALE] += fst[F_SCALE_A] * (raw - fst[F_SCALE])
+        _first_half(mp, dp, qpos, qvel, ctrl, site_xpos, site_xmat, sensordata, gi, fst, ist,
+                    arm_i, arm_f, bias_est, filt, null_t, jp, jr, jac, plat_i, plat_f,
+                    cst, vec, zod_fixed, k_m, d_m, haptic, effort, Yp_u, Yp_c, YF_u, YF_c, Om,
+                    win, e, x0d, off, fetched, ft_noise[k + 1], x, v, q, w, F, xi, xid, jq,
+                    vd, wd, f, t, taud, taum, fn, fd, mu, attr, zod, whtel, misc)
+    return n
+
+
+class FastDriver:
+    """Runs a :class:`fourarm.sim.loop.ClosedLoop` through :func:`run_ticks`.
+
+    Takes over the loop's state (strategy state, F/T filters, null-space projectors, scale
+    display) when created; from then on the loop advances only through
+    ``ClosedLoop.advance``. Operators with a planning layer (``plan``, ``plan_every``,
+    ``legs_constants``: the virtual participant) are called once per planning period, their
+    legs run compiled every tick; any other operator's ``act`` is called every tick.
+    """
+
+    def __init__(self, loop):
+        from fourarm.sim.twin import SCALE_DISPLAY_TAU_S
+
+        self.loop = loop
+        tw = loop.twin
+        m, d = tw.model, tw.data
+        sc, st = loop.strategy, loop.state
+        self.mp, self.dp = m._address, d._address
+        self.views = (d.qpos, d.qvel, d.ctrl, d.site_xpos, d.site_xmat, d.sensordata, d.xpos,
+                      d.xquat)
+        self.gi = np.array((tw.object_body if tw.has_object else -1, tw.scale_adr,
+                            tw.substeps, m.nv), dtype=np.int64)
+        fst = np.zeros(N_FST)
+        fst[F_SCALE] = tw.scale_reading_kg()
+        fst[F_T0] = tw.t0
+        fst[F_DT] = loop.dt
+        fst[F_SCALE_A] = loop.dt / (SCALE_DISPLAY_TAU_S + loop.dt)
+        fst[F_D2] = sc.d2
+        fst[F_TIME] = d.time
+        fst[F_PHYS_DT] = m.opt.timestep
+        self.fst = fst
+        ist = np.zeros(N_IST, dtype=np.int64)
+        ist[I_MODE] = _k.MODE_CODES[st.mode]
+        ist[I_COUNT], ist[I_INDEX] = st.window_count, st.window_index
+        ist[I_ONCE] = int(st.has_grasped_once)
+        ist[I_VALID] = 1
+        ist[I_LOG_N] = loop.log.n
+        arm_i = np.zeros((2, N_ARM_I), dtype=np.int64)
+        arm_f = np.zeros((2, N_ARM_F))
+        for i, a in enumerate(tw.arms):
+            arm_i[i, 0:7], arm_i[i, 7:14], arm_i[i, 14:21] = a.qadr, a.dadr, a.act
+            arm_i[i, A_PALM], arm_i[i, A_FT], arm_i[i, A_FORCE] = a.palm_site, a.ft_site, \
+                a.force_adr
+            arm_f[i, 0:3], arm_f[i, 3:10], arm_f[i, 10:17] = a.sensor_bias, a.tau_limit, a.q_rest
+            arm_f[i, A_MASS], arm_f[i, A_ALPHA] = a.tool_mass, a.alpha
+            arm_f[i, A_KNS], arm_f[i, A_DNS], arm_f[i, A_NOISE] = a.k_ns, a.d_ns, a.noise_std
+            ist[I_AGE_L + i] = a._null_age
+        self.arm_i, self.arm_f = arm_i, arm_f
+        self.ist = ist
+        self.noise_std = float(arm_f[:, A_NOISE].max())
+        self.bias_est = np.array([a.bias_estimate for a in tw.arms], dtype=float)
+        self.filt = np.array([a.filtered for a in tw.arms], dtype=float)
+        self.null_t = np.array([a._null_t for a in tw.arms], dtype=float)
+        self.jp, self.jr = np.zeros(3 * m.nv), np.zeros(3 * m.nv)
+        self.jac = np.zeros((2, 6, 7))
+        plat_i = np.zeros((2, 20), dtype=np.int64)
+        for i, pf in enumerate(tw.platforms):
+            plat_i[i] = np.concatenate((pf.qadr, pf.dadr, pf.motor, pf.foot))
+        pf0 = tw.platforms[0]
+        self.plat_i = plat_i
+        self.plat_f = np.array((pf0.effort, pf0.wall_k, pf0.wall_start), dtype=float)
+        self.consts = (sc._cst, sc._vec, sc.z_od, sc.k_m, sc.d_m, sc.haptic_limit,
+                       sc.effort_limit, sc.Yp_u, sc.Yp_c, sc.YF_u, sc.YF_c, sc.Omega)
+        self.sstate = (np.array(st.window_n, dtype=float), np.array(st.damping_dir, float),
+                       np.array(st.distance_latched_m, float),
+                       np.array(st.center_offset_m, float),
+                       np.array([float(f) for f in st.fetched]))
+        z = np.zeros
+        self.obs = (z((2, 3)), z((2, 3)), z((2, 4)), z((2, 3)), z((2, 3)), z((2, 5)),
+                    z((2, 5)), z((2, 7)))
+        self.out = (z((2, 3)), z((2, 3)), z((2, 3)), z((2, 3)), z((2, 5)), z((2, 5)), z(2),
+                    z(2), z(2), z((2, 3)), z((2, 3)), z(2), z(3))
+        op = loop.operator
+        self.planner = all(hasattr(op, a) for a in ("plan", "plan_every", "legs_constants"))
+        if self.planner:
+            self.lscal, self.lvec = op.legs_constants()
+        else:
+            self.lscal, self.lvec = z(7), z((5, 5))
+        self._dummy25 = z((2, 5))
+        self._dummy_noise = z((1, 2, 2, 5))
+        self._ft_noise = z((1, 2, 3))
+        self.hand = z(6)
+        self.begun = False
+
+    # ------------------------------------------------------------------
+
+    def percept(self):
+        """What the operator perceives now (``ClosedLoop.percept`` of the reference path)."""
+        from fourarm.sim.loop import Percept
+
+        tw, d = self.loop.twin, self.loop.twin.data
+        palms = d.site_xpos[self.arm_i[:, A_PALM]]
+        if tw.has_object:
+            b = self.gi[G_OBJECT]
+            opos, oquat = d.xpos[b].copy(), d.xquat[b].copy()
+        else:
+            opos, oquat = np.full(3, np.nan), np.array((1.0, 0, 0, 0))
+        xi, xid = self.obs[5], self.obs[6]
+        return Percept(self.fst[F_TIME] - self.fst[F_T0], palms, opos, oquat,
+                       float(self.fst[F_SCALE]), xi.copy(), xid.copy(), self.out[5].copy(),
+                       _k.MODE_NAMES[self.ist_mode()])
+
+    def ist_mode(self) -> int:
+        return int(self.ist[I_MODE])
+
+    def _ft_block(self, n: int, begin: bool) -> np.ndarray:
+        if self.noise_std <= 0:
+            if self._ft_noise.shape[0] < n + 1:
+                self._ft_noise = np.zeros((n + 1, 2, 3))
+            return self._ft_noise
+        block = np.zeros((n + 1, 2, 3))
+        rng = self.loop.twin.rng
+        if begin:
+            block[0] = rng.standard_normal((2, 3))
+        block[1:] = rng.standard_normal((n, 2, 3))
+        return block
+
+    def run(self, n: int, foot: np.ndarray | None, leg_noise: np.ndarray | None,
+            screws_done: float) -> None:
+        """Finish ``n`` ticks (see :func:`run_ticks`)."""
+        loop, op = self.loop, self.loop.operator
+        use_legs = foot is None
+        if use_legs:
+            fat = op.fatigue
+            legs = (op.xi_eq, self.lscal, self.lvec, op.activation, fat.m_a, fat.m_f, fat.m_r,
+                    fat.f, fat.r, leg_noise, op.leg_acc)
+            foot = self._dummy25
+        else:
+            z = self._dummy25
+            legs = (z, self.lscal, self.lvec, z, z, z, z, z, z, self._dummy_noise, np.zeros(2))
+        begin = not self.begun
+        self.begun = True
+        run_ticks(n, begin, self.mp, self.dp, *self.views, self.gi, self.fst, self.ist,
+                  self.arm_i, self.arm_f, self.bias_est, self.filt, self.null_t, self.jp,
+                  self.jr, self.jac, self.plat_i, self.plat_f, *self.consts, *self.sstate,
+                  self._ft_block(n, begin), *self.obs, *self.out,
+                  use_legs, foot, *legs, float(screws_done), self.hand, loop.log.data,
+                  loop.log.mode_codes)
+        loop.log.n = int(self.ist[I_LOG_N])
+        loop.twin._scale_display = float(self.fst[F_SCALE])
+        loop.mode = _k.MODE_NAMES[self.ist_mode()]
+        loop.last_tau_m = self.out[5].copy()
+
+    def first_half(self) -> None:
+        """The ports and strategy of the current tick (before the operator acts)."""
+        if not self.begun:
+            self.run(0, self._dummy25, None, 0.0)

@@ -1,0 +1,114 @@
+"""The compiled closed loop (``fourarm.sim.fastloop``) computes the reference loop's ticks."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from fourarm.operator.participant import VirtualParticipant
+from fourarm.operator.population import ParticipantParams
+from fourarm.operator.scripted import ScriptedOperator
+from fourarm.params import STRATEGIES, load_params
+from fourarm.sim import fastloop
+from fourarm.sim.loop import ClosedLoop
+
+pytestmark = pytest.mark.skipif(not fastloop.AVAILABLE, reason="libmujoco not linkable")
+
+
+def _pair(p, make_operator, seconds, prepare=None):
+    loops = []
+    for _ in range(2):
+        loop = ClosedLoop(p, make_operator(), seed=3, max_time_s=seconds)
+        if prepare is not None:
+            prepare(loop)
+        loops.append(loop)
+    ref, fast = loops
+    for _ in range(ref.n_ticks):
+        ref.tick()
+        if getattr(ref.operator, "done", False):
+            break
+    fast.advance(10**9)
+    return ref, fast
+
+
+def _assert_same_log(ref, fast, atol=1e-8):
+    a, b = ref.log.as_dict(), fast.log.as_dict()
+    assert ref.log.n == fast.log.n > 0
+    assert (a["mode"] == b["mode"]).all()
+    for c in ref.log.columns:
+        np.testing.assert_allclose(b[c].astype(float), a[c].astype(float), atol=atol,
+                                   rtol=0, equal_nan=True, err_msg=c)
+
+
+@pytest.mark.parametrize("strategy", STRATEGIES)
+def test_compiled_loop_equals_reference_with_the_script(strategy):
+    p = load_params(strategy=strategy)
+    ref, fast = _pair(p, lambda: ScriptedOperator(p), 1.5)
+    _assert_same_log(ref, fast)
+
+
+def test_compiled_loop_equals_reference_with_a_virtual_participant():
+    """Planning layer every 4 ticks in Python, compiled legs, fatigue and noise every tick."""
+    p = load_params(strategy="C+F")
+    ref, fast = _pair(p, lambda: VirtualParticipant(ParticipantParams(), p, 5), 4.0)
+    _assert_same_log(ref, fast)
+    wa, wb = ref.operator.workload_proxies(), fast.operator.workload_proxies()
+    for key in wa:
+        assert wb[key] == pytest.approx(wa[key], rel=1e-9, abs=1e-12)
+    assert wa["foot_effort_integral_s"] > 0
+
+
+def test_compiled_loop_draws_the_same_ft_noise():
+    p = load_params(strategy="U+F")
+    p = dataclasses.replace(p, sim=dataclasses.replace(p.sim, ft_noise_std_n=0.5))
+    ref, fast = _pair(p, lambda: ScriptedOperator(p), 0.5)
+    _assert_same_log(ref, fast)
+    assert np.std(np.diff(ref.log.as_dict()["force_meas_left_n"])) > 1e-3  # noise is on
+
+
+def test_compiled_loop_holds_on_a_nan_sensor_like_the_reference():
+    """A NaN force sample: both paths hold (zero desired motion, damping only)."""
+    p = load_params(strategy="U")
+
+    def poison(loop):
+        loop.twin.arms[0].sensor_bias = np.array((np.nan, 0.0, 0.0))
+
+    ref, fast = _pair(p, lambda: ScriptedOperator(p), 0.3, prepare=poison)
+    _assert_same_log(ref, fast)
+    log = fast.log.as_dict()
+    assert not log["input_valid"].any()
+    assert np.all(log["vd_left_x"] == 0.0) and np.isfinite(log["q_left_1"]).all()
+
+
+def test_tick_after_advance_is_refused():
+    p = load_params(strategy="U")
+    loop = ClosedLoop(p, ScriptedOperator(p), max_time_s=0.1)
+    assert loop.advance(3) == 3
+    with pytest.raises(RuntimeError, match="advance"):
+        loop.tick()
+
+
+def test_compiled_legs_equal_the_reference_legs():
+    """legs_tick vs VirtualParticipant._legs over a random sequence that reaches the yaw end
+    stops, the capacity clip and fatigue."""
+    p = load_params()
+    pp = dataclasses.replace(ParticipantParams(), fatigue_scale=5.0)
+    a, b = VirtualParticipant(pp, p, 0), VirtualParticipant(pp, p, 0)
+    rng = np.random.default_rng(1)
+    scal, vec = b.legs_constants()
+    out = np.zeros((2, 5))
+    for k in range(3000):
+        xi = rng.normal(0, 1, (2, 5)) * (0.05, 0.05, 0.3, 0.3, 0.5)
+        xid = rng.normal(0, 1, (2, 5))
+        eq = rng.normal(0, 1, (2, 5)) * (0.1, 0.1, 1.0, 1.0, 1.0)
+        noise = rng.standard_normal((2, 2, 5))
+        a.xi_eq = eq
+        b.xi_eq = eq
+        ref = a._legs(xi, xid, noise)
+        fb = b.fatigue
+        fastloop.legs_tick(xi, xid, eq, scal, vec, b.activation, fb.m_a, fb.m_f, fb.m_r,
+                           fb.f, fb.r, noise, out, b.leg_acc)
+        np.testing.assert_allclose(out, ref, rtol=1e-12, atol=1e-12, err_msg=f"tick {k}")
+    np.testing.assert_allclose(b.fatigue.capacity, a.fatigue.capacity, rtol=1e-12)
+    assert a.peak_fatigue > 0.01
+    assert b.leg_acc[0] == pytest.approx(a.leg_acc[0], rel=1e-12)
