@@ -98,30 +98,47 @@ def bench_participant(seconds: float) -> float:
 
 
 def bench_trial(max_time_s: float) -> dict:
-    import mujoco
+    """A whole trial to files (U+F, default participant) against its physics floor: the same
+    ``mj_step`` calls on the same model from the same initial state with the trial's recorded
+    controls and hand wrench replayed, nothing else (the same contacts, hence the same cost
+    per step; the replay reproduces the trial's final state, reported as a check)."""
+    import copy
 
+    from fourarm.sim import fastloop
     from fourarm.sim.trial import run_trial_to_dir
 
     p = load_params(strategy="U+F")
+    cap: dict = {}
+
+    def record(loop):
+        cap["data0"] = copy.copy(loop.twin.data)
+        cap["inputs"] = loop.fast_driver().record_inputs()
+        cap["loop"] = loop
+
     with tempfile.TemporaryDirectory() as d:
         t0 = time.perf_counter()
-        r = run_trial_to_dir(p, Path(d) / "t", seed=0, max_time_s=max_time_s)
+        r = run_trial_to_dir(p, Path(d) / "t", seed=0, max_time_s=max_time_s, on_loop=record)
         trial_wall = time.perf_counter() - t0
-    sim_s = float(r.log["t_s"][-1] + p.timing.control_dt_s)
-    n_steps = int(round(sim_s / p.sim.physics_dt_s))
-    from fourarm.operator.scripted import FixedPoseOperator
-    from fourarm.sim.loop import ClosedLoop
-
-    loop = ClosedLoop(p, FixedPoseOperator(np.zeros((2, 5))), max_time_s=1.0)
-    m, dd = loop.twin.model, loop.twin.data
+    loop = cap["loop"]
+    n_ticks = loop.log.n
+    sim_s = n_ticks * p.timing.control_dt_s
+    tw, d0 = loop.twin, cap["data0"]
+    obj = tw.object_body if tw.has_object else -1
+    args = (tw.model._address, d0._address, d0.ctrl, d0.xfrc_applied, cap["inputs"])
+    warm = copy.copy(d0)
+    fastloop.replay_inputs(tw.model._address, warm._address, warm.ctrl, warm.xfrc_applied,
+                           cap["inputs"], 1, obj, tw.substeps)  # compiled before timing
     t0 = time.perf_counter()
-    for _ in range(n_steps):
-        mujoco.mj_step(m, dd)
+    fastloop.replay_inputs(*args, n_ticks, obj, tw.substeps)
     physics = time.perf_counter() - t0
+    replay_diff = float(np.max(np.abs(d0.qpos - tw.data.qpos)))
+    n_steps = n_ticks * tw.substeps
     return {"trial_sim_s": sim_s, "trial_wall_s": trial_wall, "physics_wall_s": physics,
             "trial_over_physics_ratio": trial_wall / physics,
             "realtime_factor_1core": sim_s / trial_wall,
-            "trial_loop_wall_s": r.wall_s, "mj_step_us": physics / n_steps * 1e6}
+            "trial_loop_wall_s": r.wall_s, "loop_over_physics_ratio": r.wall_s / physics,
+            "mj_step_us": physics / n_steps * 1e6,
+            "physics_replay_max_abs_diff": replay_diff}
 
 
 def bench_study(n_participants: int, strategies: list[str], max_time_s: float) -> dict:
@@ -183,8 +200,8 @@ def format_bench(r: dict) -> str:
         lines.append(f"tick {s:<4} median / p99 (us)     {v['median_us']:8.1f} / "
                      f"{v['p99_us']:.1f}")
     keys = ["tick_us_median", "tick_us_p99", "participant_us_median", "trial_sim_s",
-            "trial_wall_s", "physics_wall_s", "trial_over_physics_ratio",
-            "realtime_factor_1core", "mj_step_us", "study_trials", "study_wall_s",
+            "trial_wall_s", "trial_loop_wall_s", "physics_wall_s", "trial_over_physics_ratio",
+            "loop_over_physics_ratio", "realtime_factor_1core", "mj_step_us", "study_trials", "study_wall_s",
             "study_trials_per_hour", "peak_rss_mb"]
     for k in keys:
         lines.append(f"{k:<32} {r[k]:11.2f}")

@@ -36,7 +36,6 @@ from fourarm.operator.motor import (
     minimum_jerk,
 )
 from fourarm.operator.population import ParticipantParams
-from fourarm.operator.scripted import feet_for_attractors
 from fourarm.params.geometry import SCALE_HALF_M, SCREW_ANGLES_DEG
 from fourarm.params.model import Params
 
@@ -91,6 +90,7 @@ class VirtualParticipant:
         self.table_z = s.table_height_m
         self.scale_top = s.table_height_m + 2 * SCALE_HALF_M[2]
         xo = np.array(trained.arm.attractor_offset_m)
+        self._xo = xo
         half = 0.5 * s.rest_palm_separation_m
         self.rest = np.array((xo + (0, half, 0), xo - (0, half, 0)))
         self.min_z = trained.arm.min_height_m
@@ -157,8 +157,9 @@ class VirtualParticipant:
     # ------------------------------------------------------------ perception
 
     def _see(self, percept):
-        seen = self.eye.push((percept.palm_position_m.copy(), percept.object_position_m.copy(),
-                              percept.object_quat_wxyz.copy(), percept.scale_kg, percept.mode))
+        # a percept's arrays are fresh every tick and never written: no copies needed
+        seen = self.eye.push((percept.palm_position_m, percept.object_position_m,
+                              percept.object_quat_wxyz, percept.scale_kg, percept.mode))
         palms, obj, quat, scale, mode = seen
         # slowly varying estimation error (AR(1), ~0.2 s correlation), not white per tick
         a = math.exp(-self.dt / 0.2)
@@ -229,8 +230,7 @@ class VirtualParticipant:
         t = percept.t_s
         # felt pose and rendered torque reach planning late; the legs' intrinsic stiffness
         # acts on the current pose (mechanics, no delay)
-        self.proprio.push((percept.xi.copy(), percept.xi_dot.copy(),
-                           percept.tau_rendered.copy()))
+        self.proprio.push((percept.xi, percept.xi_dot, percept.tau_rendered))
         self.leg_noise = self.leg_rng.standard_normal((self.plan_every, 2, 2, 5))
         palms, obj, quat, scale, mode = self._see(percept)
         w, x, y, z = quat
@@ -421,11 +421,11 @@ class VirtualParticipant:
     def _lost(self, palms, obj) -> bool:
         """Seen: the object is no longer between the palms (it fell or was left behind)."""
         gl, gr = self._gaps(palms, obj)
-        return gl > 0.03 or gr > 0.03 or obj[2] - palms[:, 2].mean() < -0.06
+        return gl > 0.03 or gr > 0.03 or obj[2] - (palms[0, 2] + palms[1, 2]) / 2 < -0.06
 
     def _update_slip(self, palms, obj):
         """Seen slip: the object's height relative to the palms, low-passed (0.1 s), over 0.5 s."""
-        rel = obj[2] - palms[:, 2].mean()
+        rel = obj[2] - (palms[0, 2] + palms[1, 2]) / 2
         a = 1.0 - math.exp(-self.dt / SLIP_FILTER_S)
         self.slip_rel = rel if self.slip_rel is None else self.slip_rel + a * (
             rel - self.slip_rel)
@@ -454,9 +454,9 @@ class VirtualParticipant:
                     else np.zeros(5)
                 self.center_xi[3:] = 0.0
                 self._center_xi0 = self.center_xi.copy()
-                self._obj0 = palms.mean(axis=0)
+                self._obj0 = (palms[0] + palms[1]) / 2
             kind = self.steps[min(self.step, len(self.steps) - 1)][0]
-            centre = palms.mean(axis=0)
+            centre = (palms[0] + palms[1]) / 2
             if kind == "grasp":  # (re)grasp while coordinated: bring the palms around it
                 err = obj - centre
                 err[2] = max(obj[2], self.min_z) - centre[2]
@@ -495,13 +495,13 @@ class VirtualParticipant:
             return xi
         self.center_xi = None
         if mode == "fetching":
-            return feet_for_attractors(self.p, palms)
+            return self._feet_for_attractors(palms)
         err = targets - palms
         if self.obj_plan is not None:
             # holding: correct where the *object* is (common mode; it may hang lower than the
             # palms or sit off-centre), and only the palms' tilt difference per palm; along
             # the grasp axis the palms press into the object on purpose
-            diff = err - err.mean(axis=0)
+            diff = err - (err[0] + err[1]) / 2
             err = diff + (self.obj_plan.at(t) - obj)
             err[:, 1] = self.obj_plan.at(t)[1] - obj[1]
         elif self.steps[min(self.step, len(self.steps) - 1)][0] == "grasp" and \
@@ -514,10 +514,19 @@ class VirtualParticipant:
         moving_sideways = abs(goal[dom][1] - palms[dom][1]) > 0.03
         if moving_sideways:
             goal[nd] = lagged
-        xi = feet_for_attractors(self.p, goal)
+        xi = self._feet_for_attractors(goal)
         # mirrored rolls turn both palms the same way (Figure 7)
         xi[RIGHT, 3] = self._roll_for(roll_rate, RIGHT)
         xi[LEFT, 3] = -self._roll_for(roll_rate, RIGHT)
+        return xi
+
+    def _feet_for_attractors(self, targets: np.ndarray) -> np.ndarray:
+        """``fourarm.operator.scripted.feet_for_attractors`` with the trained map cached."""
+        d = targets - self._xo
+        xi = np.zeros((2, 5))
+        xi[:, 0] = d[:, 1] / self.Yu[1, 0]
+        xi[:, 1] = d[:, 0] / self.Yu[0, 1]
+        xi[:, 2] = d[:, 2] / self.Yu[2, 2]
         return xi
 
     def _roll_for(self, rate: float, side: int) -> float:

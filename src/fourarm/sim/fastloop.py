@@ -61,7 +61,7 @@ A_PALM, A_FT, A_FORCE, N_ARM_I = 21, 22, 23, 24
 A_MASS, A_ALPHA, A_KNS, A_DNS, A_NOISE, N_ARM_F = 17, 18, 19, 20, 21, 22
 # per-platform indices (``plat_i`` rows): qadr 0-4, dadr 5-9, motor 10-14, foot 15-19
 # global indices (``gi``)
-G_OBJECT, G_SCALE, G_SUBSTEPS, G_NV, N_GI = range(5)
+G_OBJECT, G_SCALE, G_SUBSTEPS, G_NV, G_HANDS, N_GI = range(6)
 # leg scalars (``lscal``), see VirtualParticipant.legs_constants
 L_GAIN, L_YAW, L_NOISE_K, L_DT, L_LD, L_LR, L_REST = range(7)
 # leg vectors (``lvec`` rows)
@@ -252,10 +252,12 @@ def run_ticks(n, begin, mp, dp, qpos, qvel, ctrl, site_xpos, site_xmat, sensorda
               x, v, q, w, F, xi, xid, jq, vd, wd, f, t, taud, taum, fn, fd, mu, attr, zod,
               whtel, misc,
               use_legs, foot_given, xi_eq, lscal, lvec, act, m_a, m_f, m_r, f_rate, r_rate,
-              leg_noise, leg_acc, screws_done, hand, log, log_mode):
+              leg_noise, leg_acc, screws_done, hand, log, log_mode, xfrc, inputs):
     """Finish ``n`` ticks (feet, log row, physics, scale) and do the first half of the next.
     With ``begin`` the current tick's first half is done first. ``leg_noise`` (n, 2, 2, 5),
-    ``ft_noise`` (n + 1, 2, 3) hold the standard normals of the ticks in this call."""
+    ``ft_noise`` (n + 1, 2, 3) hold the standard normals of the ticks in this call. Where
+    ``inputs`` has rows, each tick's ``ctrl`` and the object's applied wrench are recorded
+    there (row = log row): replaying them with bare ``mj_step`` is the trial's physics floor."""
     if begin:
         _first_half(mp, dp, qpos, qvel, ctrl, site_xpos, site_xmat, sensordata, gi, fst, ist,
                     arm_i, arm_f, bias_est, filt, null_t, jp, jr, jac, plat_i, plat_f,
@@ -277,6 +279,9 @@ def run_ticks(n, begin, mp, dp, qpos, qvel, ctrl, site_xpos, site_xmat, sensorda
                 if not math.isfinite(foot[i, r]):
                     foot[i, r] = 0.0
                 ctrl[plat_i[i, 15 + r]] = foot[i, r]
+        if gi[G_HANDS] == 1 and obj >= 0:  # DigitalTwin.apply_object_wrench, NaN -> 0
+            for r in range(6):
+                xfrc[obj, r] = hand[r] if math.isfinite(hand[r]) else 0.0
         row_n = ist[I_LOG_N]
         if row_n < log.shape[0]:
             row = log[row_n]
@@ -320,6 +325,13 @@ def run_ticks(n, begin, mp, dp, qpos, qvel, ctrl, site_xpos, site_xmat, sensorda
                 c += 20
             log_mode[row_n] = ist[I_MODE]
             ist[I_LOG_N] = row_n + 1
+            if row_n < inputs.shape[0]:
+                nu = ctrl.shape[0]
+                for r in range(nu):
+                    inputs[row_n, r] = ctrl[r]
+                if obj >= 0:
+                    for r in range(6):
+                        inputs[row_n, nu + r] = xfrc[obj, r]
         for _ in range(gi[G_SUBSTEPS]):
             _mj_step(mp, dp)
             fst[F_TIME] += fst[F_PHYS_DT]  # what mj_step does to d.time
@@ -353,8 +365,9 @@ class FastDriver:
         self.mp, self.dp = m._address, d._address
         self.views = (d.qpos, d.qvel, d.ctrl, d.site_xpos, d.site_xmat, d.sensordata, d.xpos,
                       d.xquat)
+        hands = hasattr(loop.operator, "hands") and tw.has_object
         self.gi = np.array((tw.object_body if tw.has_object else -1, tw.scale_adr,
-                            tw.substeps, m.nv), dtype=np.int64)
+                            tw.substeps, m.nv, int(hands)), dtype=np.int64)
         fst = np.zeros(N_FST)
         fst[F_SCALE] = tw.scale_reading_kg()
         fst[F_T0] = tw.t0
@@ -415,7 +428,14 @@ class FastDriver:
         self._dummy_noise = z((1, 2, 2, 5))
         self._ft_noise = z((1, 2, 3))
         self.hand = z(6)
+        self.inputs = z((0, 0))
         self.begun = False
+
+    def record_inputs(self) -> np.ndarray:
+        """Start recording every tick's ``ctrl`` (nu) and object wrench (6) (benchmarks)."""
+        m = self.loop.twin.model
+        self.inputs = np.zeros((self.loop.n_ticks, m.nu + 6))
+        return self.inputs
 
     # ------------------------------------------------------------------
 
@@ -470,7 +490,7 @@ class FastDriver:
                   self.jr, self.jac, self.plat_i, self.plat_f, *self.consts, *self.sstate,
                   self._ft_block(n, begin), *self.obs, *self.out,
                   use_legs, foot, *legs, float(screws_done), self.hand, loop.log.data,
-                  loop.log.mode_codes)
+                  loop.log.mode_codes, loop.twin.data.xfrc_applied, self.inputs)
         loop.log.n = int(self.ist[I_LOG_N])
         loop.twin._scale_display = float(self.fst[F_SCALE])
         loop.mode = _k.MODE_NAMES[self.ist_mode()]
@@ -480,3 +500,18 @@ class FastDriver:
         """The ports and strategy of the current tick (before the operator acts)."""
         if not self.begun:
             self.run(0, self._dummy25, None, 0.0)
+
+
+@njit(cache=True)
+def replay_inputs(mp, dp, ctrl, xfrc, inputs, n_ticks, obj, substeps):
+    """Bare physics: the recorded ``ctrl`` and object wrench of each tick, ``substeps``
+    ``mj_step`` calls per tick, nothing else (the floor ``fourarm bench`` compares against)."""
+    nu = ctrl.shape[0]
+    for k in range(n_ticks):
+        for r in range(nu):
+            ctrl[r] = inputs[k, r]
+        if obj >= 0:
+            for r in range(6):
+                xfrc[obj, r] = inputs[k, nu + r]
+        for _ in range(substeps):
+            _mj_step(mp, dp)

@@ -36,10 +36,30 @@ def _dls(model, d, arm, q, target_pos, target_normal, jp, jr, iterations=200, to
     return q, (err if ok else np.inf)
 
 
+_SOLVED: dict = {}  # the solve is deterministic: one per arm geometry and target per process
+
+
+def _kinematic_key(model, arm, target_pos, target_normal, tol_m, tries) -> tuple:
+    """Everything the solution depends on: the arm's kinematic tree and the target."""
+    return (arm.side, np.asarray(target_pos, float).tobytes(),
+            np.asarray(target_normal, float).tobytes(), tol_m, tries,
+            *(getattr(model, f).tobytes() for f in (
+                "body_pos", "body_quat", "body_parentid", "jnt_range", "jnt_axis", "jnt_pos",
+                "jnt_bodyid", "site_pos", "site_quat", "site_bodyid")))
+
+
 def solve_palm_pose(model: mujoco.MjModel, arm, target_pos: np.ndarray,
                     target_normal: np.ndarray, tol_m: float = 1e-6, tries: int = 40) -> np.ndarray:
     """Joint angles (7,) placing ``arm``'s palm site at target_pos with its z axis along
-    target_normal. Raises SimulationError when no seed converges."""
+    target_normal. Raises SimulationError when no seed converges. Memoised per process on
+    the arm's kinematic tree and the target (a study solves each rest pose once)."""
+    key = _kinematic_key(model, arm, target_pos, target_normal, tol_m, tries)
+    if key not in _SOLVED:
+        _SOLVED[key] = _solve(model, arm, target_pos, target_normal, tol_m, tries)
+    return _SOLVED[key].copy()
+
+
+def _solve(model, arm, target_pos, target_normal, tol_m, tries) -> np.ndarray:
     d = mujoco.MjData(model)
     jp = np.zeros((3, model.nv))
     jr = np.zeros((3, model.nv))

@@ -209,6 +209,15 @@ class ClosedLoop:
         log.mode_codes[log.n] = MODE_CODES[tel.mode]
         log.n += 1
 
+    def fast_driver(self):
+        """The compiled path's driver (created, with the first tick's first half, once)."""
+        from fourarm.sim import fastloop
+
+        if self._fast is None:
+            self._fast = fastloop.FastDriver(self)
+            self._fast.first_half()
+        return self._fast
+
     def advance(self, max_ticks: int) -> int:
         """Up to ``max_ticks`` ticks through the compiled loop (``fourarm.sim.fastloop``),
         the same ticks as :meth:`tick` (tested), stopping early at the time limit or when the
@@ -224,10 +233,7 @@ class ClosedLoop:
                 if getattr(self.operator, "done", False):
                     break
             return n
-        if self._fast is None:
-            self._fast = fastloop.FastDriver(self)
-            self._fast.first_half()
-        drv, op = self._fast, self.operator
+        drv, op = self.fast_driver(), self.operator
         done = 0
         while done < max_ticks and self.tick_count < self.n_ticks:
             left = min(max_ticks - done, self.n_ticks - self.tick_count)
@@ -244,9 +250,8 @@ class ClosedLoop:
                 foot = np.asarray(op.act(percept, self.rng), dtype=float)
                 n, noise = 1, None
             hands = getattr(op, "hands", None)
-            if hands is not None and self.twin.has_object:
+            if hands is not None and self.twin.has_object:  # applied in the kernel, NaN -> 0
                 hf, ht = hands()
-                self.twin.apply_object_wrench(np.nan_to_num(hf), np.nan_to_num(ht))
                 self.hand = (hf, ht)
                 drv.hand[:3], drv.hand[3:] = hf, ht
             drv.run(n, foot, noise, getattr(op, "screws_done", 0))

@@ -52,10 +52,14 @@ def make_operator(name, p: Params, seed: int = 0):
 
 def run_trial(p: Params, seed: int = 0, participant: str = "default",
               max_time_s: float = 300.0, progress: bool = False, frame_callback=None,
-              frame_every: int = 0) -> TrialResult:
-    """Run one trial; stop at ``max_time_s`` or when the 8 sub-tasks are done."""
+              frame_every: int = 0, on_loop=None) -> TrialResult:
+    """Run one trial; stop at ``max_time_s`` or when the 8 sub-tasks are done.
+    ``on_loop(loop)`` is called once the loop is built, before the first tick
+    (instrumentation: ``fourarm bench`` records the physics inputs there)."""
     op = make_operator(participant, p, seed)
     loop = ClosedLoop(p, op, seed=seed, max_time_s=max_time_s)
+    if on_loop is not None:
+        on_loop(loop)
     participant = getattr(op, "name", str(participant))
     show = progress_bar(f"{p.strategy:>3}") if progress else None
     t0 = time.perf_counter()
@@ -147,7 +151,8 @@ def plot_forces(result: TrialResult, path: Path) -> None:
     axes[2].legend(loc="upper right", fontsize=8)
     fig.suptitle(f"Strategy {result.params.strategy}, participant {result.participant}, "
                  f"seed {result.seed} (Figure 8 analog)")
-    fig.tight_layout()
+    # fixed margins: tight_layout measures every text box, a third of the figure's cost
+    fig.subplots_adjust(left=0.08, right=0.98, bottom=0.08, top=0.93, hspace=0.12)
     _atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
     plt.close(fig)
 
@@ -189,7 +194,8 @@ class VideoWriter:
 
 def run_trial_to_dir(p: Params, out: Path, seed: int = 0, participant: str = "default",
                      max_time_s: float = 300.0, video: bool = False,
-                     progress: bool = False, rerun: bool = False) -> TrialResult:
+                     progress: bool = False, rerun: bool = False,
+                     on_loop=None) -> TrialResult:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     vw = None
@@ -198,7 +204,7 @@ def run_trial_to_dir(p: Params, out: Path, seed: int = 0, participant: str = "de
         vw = VideoWriter(out / "trial.mp4")
         cb, every = vw, int(round(1.0 / (25 * p.timing.control_dt_s)))
     try:
-        result = run_trial(p, seed, participant, max_time_s, progress, cb, every)
+        result = run_trial(p, seed, participant, max_time_s, progress, cb, every, on_loop)
     except BaseException:
         if vw is not None:
             vw.close(ok=False)
