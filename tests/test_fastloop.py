@@ -112,3 +112,31 @@ def test_compiled_legs_equal_the_reference_legs():
     np.testing.assert_allclose(b.fatigue.capacity, a.fatigue.capacity, rtol=1e-12)
     assert a.peak_fatigue > 0.01
     assert b.leg_acc[0] == pytest.approx(a.leg_acc[0], rel=1e-12)
+
+
+def test_chunk_boundaries_do_not_change_the_trial():
+    """advance() in odd chunk sizes (cutting planning periods) gives the same log."""
+    p = load_params(strategy="U+F")
+    ref, fast = _pair(p, lambda: VirtualParticipant(ParticipantParams(), p, 2), 1.0)
+    cut = ClosedLoop(p, VirtualParticipant(ParticipantParams(), p, 2), seed=3, max_time_s=1.0)
+    sizes = [3, 7, 1, 5]
+    k = 0
+    while cut.advance(sizes[k % 4]):
+        k += 1
+    _assert_same_log(fast, cut, atol=0.0)
+    _assert_same_log(ref, cut)
+
+
+def test_planning_layer_runs_once_per_period():
+    p = load_params()
+    for period, every in ((0.005, 1), (0.02, 4), (0.03, 6)):
+        pp = dataclasses.replace(ParticipantParams(), planning_period_s=period)
+        vp = VirtualParticipant(pp, p, 0)
+        calls: list[float] = []
+        plan = vp.plan
+        vp.plan = lambda pc, plan=plan, calls=calls: (calls.append(pc.t_s), plan(pc))
+        loop = ClosedLoop(p, vp, max_time_s=0.3)
+        loop.run()
+        assert vp.plan_every == every
+        assert len(calls) == -(-loop.n_ticks // every)
+        np.testing.assert_allclose(np.diff(calls), every * p.timing.control_dt_s, atol=1e-9)

@@ -82,23 +82,65 @@ def bench_ticks(seconds: float, repeats: int) -> dict:
     return out
 
 
-def bench_participant(seconds: float) -> float:
+def bench_participant(seconds: float) -> dict:
+    """One step of the virtual participant, per control tick: its planning layer once per
+    planning period (Python) plus the compiled legs every tick, over recorded percepts.
+    ``participant_us_median`` is the median over planning periods of that per-tick cost."""
     from fourarm.operator.participant import VirtualParticipant
     from fourarm.operator.population import ParticipantParams
+    from fourarm.sim.fastloop import legs_tick
 
     p, _, percepts = _record("C+F", seconds)
     vp = VirtualParticipant(ParticipantParams(), p, 0)
-    rng = np.random.default_rng(0)
-    samples = []
-    for pc in percepts:
+    scal, vec = vp.legs_constants()
+    out = np.zeros((2, 5))
+    per_tick, plans, legs = [], [], []
+    every = vp.plan_every
+    for k0 in range(0, len(percepts) - every + 1, every):
         t0 = time.perf_counter_ns()
-        vp.act(pc, rng)
-        samples.append(time.perf_counter_ns() - t0)
-    return float(np.median(np.array(samples[100:] or samples)) / 1e3)
+        vp.plan(percepts[k0])
+        t1 = time.perf_counter_ns()
+        for j in range(every):
+            pc = percepts[k0 + j]
+            fat = vp.fatigue
+            legs_tick(pc.xi, pc.xi_dot, vp.xi_eq, scal, vec, vp.activation, fat.m_a, fat.m_f,
+                      fat.m_r, fat.f, fat.r, vp.leg_noise[j], out, vp.leg_acc)
+        t2 = time.perf_counter_ns()
+        plans.append(t1 - t0)
+        legs.append((t2 - t1) / every)
+        per_tick.append((t2 - t0) / every)
+    skip = min(20, len(per_tick) // 2)
+    med = lambda a: float(np.median(np.array(a[skip:])) / 1e3)  # noqa: E731
+    return {"participant_us_median": med(per_tick), "participant_plan_us_median": med(plans),
+            "participant_legs_us_median": med(legs), "participant_plan_every_ticks": every}
+
+
+def bench_compiled_tick(seconds: float) -> float:
+    """The compiled closed-loop tick without the physics (ports, strategy, legs, log row),
+    per tick, in chunks of one planning period (µs)."""
+    from fourarm.operator.participant import VirtualParticipant
+    from fourarm.operator.population import ParticipantParams
+    from fourarm.sim import fastloop
+    from fourarm.sim.loop import ClosedLoop
+
+    p = load_params(strategy="C+F")
+    loop = ClosedLoop(p, VirtualParticipant(ParticipantParams(), p, 0), max_time_s=seconds)
+    loop.advance(loop.n_ticks // 2)  # a state in the middle of the task
+    drv, op = loop.fast_driver(), loop.operator
+    drv.gi[fastloop.G_SUBSTEPS] = 0  # physics off: the same tick again and again
+    noise = np.zeros((op.plan_every, 2, 2, 5))
+    samples = []
+    for _ in range(2000):
+        drv.ist[fastloop.I_LOG_N] = 0
+        t0 = time.perf_counter_ns()
+        drv.run(op.plan_every, None, noise, 0)
+        samples.append((time.perf_counter_ns() - t0) / op.plan_every)
+    return float(np.median(np.array(samples[100:])) / 1e3)
 
 
 def bench_trial(max_time_s: float) -> dict:
-    """A whole trial to files (U+F, default participant) against its physics floor: the same
+    """A whole trial to files (U+F, default participant; after a warm-up trial in the same
+    process) against its physics floor: the same
     ``mj_step`` calls on the same model from the same initial state with the trial's recorded
     controls and hand wrench replayed, nothing else (the same contacts, hence the same cost
     per step; the replay reproduces the trial's final state, reported as a check)."""
@@ -116,6 +158,9 @@ def bench_trial(max_time_s: float) -> dict:
         cap["loop"] = loop
 
     with tempfile.TemporaryDirectory() as d:
+        # warm-up as a study worker is after its first trial: imports, the IK solve of the
+        # rest pose, compiled code loaded
+        run_trial_to_dir(p, Path(d) / "warm", seed=0, max_time_s=0.5)
         t0 = time.perf_counter()
         r = run_trial_to_dir(p, Path(d) / "t", seed=0, max_time_s=max_time_s, on_loop=record)
         trial_wall = time.perf_counter() - t0
@@ -178,7 +223,9 @@ def run_bench(quick: bool = False, progress: bool = True) -> dict:
     res["tick_us_p99"] = max(v["p99_us"] for v in ticks.values())
     res["tick_worst_strategy"] = worst
     _stage("virtual participant steps", progress)
-    res["participant_us_median"] = bench_participant(3.0 if quick else 20.0)
+    res.update(bench_participant(3.0 if quick else 20.0))
+    _stage("the compiled closed-loop tick without physics", progress)
+    res["compiled_tick_us_median"] = bench_compiled_tick(3.0 if quick else 20.0)
     _stage("a whole trial against bare physics", progress)
     res.update(bench_trial(8.0 if quick else 300.0))
     _stage("a short study on all cores", progress)
@@ -199,9 +246,12 @@ def format_bench(r: dict) -> str:
     for s, v in r["tick_us_per_strategy"].items():
         lines.append(f"tick {s:<4} median / p99 (us)     {v['median_us']:8.1f} / "
                      f"{v['p99_us']:.1f}")
-    keys = ["tick_us_median", "tick_us_p99", "participant_us_median", "trial_sim_s",
+    keys = ["tick_us_median", "tick_us_p99", "participant_us_median",
+            "participant_plan_us_median", "participant_legs_us_median",
+            "compiled_tick_us_median", "trial_sim_s",
             "trial_wall_s", "trial_loop_wall_s", "physics_wall_s", "trial_over_physics_ratio",
-            "loop_over_physics_ratio", "realtime_factor_1core", "mj_step_us", "study_trials", "study_wall_s",
+            "loop_over_physics_ratio", "realtime_factor_1core", "mj_step_us", "study_trials",
+            "study_wall_s",
             "study_trials_per_hour", "peak_rss_mb"]
     for k in keys:
         lines.append(f"{k:<32} {r[k]:11.2f}")

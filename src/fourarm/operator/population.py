@@ -18,7 +18,7 @@ from fourarm.params.fields import _f
 from fourarm.params.io import _build
 
 MODEL_NAME = "fourarm-vp"
-MODEL_VERSION = "1.0"
+MODEL_VERSION = "1.1"
 
 
 @dataclass(frozen=True)
