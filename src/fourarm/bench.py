@@ -187,6 +187,8 @@ def bench_trial(max_time_s: float) -> dict:
 
 
 def bench_study(n_participants: int, strategies: list[str], max_time_s: float) -> dict:
+    """A short study on all cores. Trials per hour count the trials (run, written, collected);
+    the one-off analysis and report of the study are timed apart."""
     from fourarm.study.runner import run_study
 
     with tempfile.TemporaryDirectory() as d:
@@ -194,10 +196,15 @@ def bench_study(n_participants: int, strategies: list[str], max_time_s: float) -
         s = run_study(Path(d) / "s", n_participants, strategies, seed=0, max_time_s=max_time_s,
                       progress=False, analyse=True)
         wall = time.perf_counter() - t0
+        sim_s = 0.0
+        for m in (Path(d) / "s" / "trials").glob("*/metrics.json"):
+            sim_s += float(json.loads(m.read_text()).get("sim_time_s", 0.0))
     rss_kb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-    return {"study_trials": s["rows"], "study_wall_s": wall,
-            "study_trials_per_hour": s["rows"] / wall * 3600.0,
-            "peak_rss_mb": rss_kb / 1024.0, "study_max_time_s": max_time_s}
+    return {"study_trials": s["rows"], "study_trials_wall_s": s["wall_s"],
+            "study_wall_s": wall, "study_report_wall_s": wall - s["wall_s"],
+            "study_trials_per_hour": s["rows"] / s["wall_s"] * 3600.0,
+            "study_sim_s": sim_s, "peak_rss_mb": rss_kb / 1024.0,
+            "study_max_time_s": max_time_s}
 
 
 def _stage(text: str, progress: bool) -> None:
@@ -251,7 +258,7 @@ def format_bench(r: dict) -> str:
             "compiled_tick_us_median", "trial_sim_s",
             "trial_wall_s", "trial_loop_wall_s", "physics_wall_s", "trial_over_physics_ratio",
             "loop_over_physics_ratio", "realtime_factor_1core", "mj_step_us", "study_trials",
-            "study_wall_s",
+            "study_trials_wall_s", "study_report_wall_s", "study_sim_s",
             "study_trials_per_hour", "peak_rss_mb"]
     for k in keys:
         lines.append(f"{k:<32} {r[k]:11.2f}")

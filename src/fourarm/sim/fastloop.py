@@ -46,8 +46,6 @@ AVAILABLE = _load_mujoco_library()
 
 # MuJoCo's C API; pointers are passed as integers (same register class on x86-64 and arm64).
 _mj_step = types.ExternalFunction("mj_step", types.void(types.intp, types.intp))
-_mj_jac_site = types.ExternalFunction(
-    "mj_jacSite", types.void(types.intp, types.intp, types.intp, types.intp, types.intc))
 _mju_mat2quat = types.ExternalFunction("mju_mat2Quat", types.void(types.intp, types.intp))
 
 # integer state (``ist``)
@@ -56,7 +54,7 @@ _mju_mat2quat = types.ExternalFunction("mju_mat2Quat", types.void(types.intp, ty
 # float state (``fst``)
 F_SCALE, F_T0, F_DT, F_SCALE_A, F_D2, F_TIME, F_PHYS_DT, N_FST = range(8)
 # per-arm indices (``arm_i`` rows): qadr 0-6, dadr 7-13, actuators 14-20, then these
-A_PALM, A_FT, A_FORCE, N_ARM_I = 21, 22, 23, 24
+A_PALM, A_FT, A_FORCE, A_JNT, N_ARM_I = 21, 22, 23, 24, 31  # joint ids 24-30
 # per-arm floats (``arm_f`` rows): bias 0-2, torque limit 3-9, q_rest 10-16, then these
 A_MASS, A_ALPHA, A_KNS, A_DNS, A_NOISE, N_ARM_F = 17, 18, 19, 20, 21, 22
 # per-platform indices (``plat_i`` rows): qadr 0-4, dadr 5-9, motor 10-14, foot 15-19
@@ -134,23 +132,30 @@ def legs_tick(xi, xid, xi_eq, lscal, lvec, act, m_a, m_f, m_r, f_rate, r_rate, n
 
 @njit(cache=True)
 def _first_half(mp, dp, qpos, qvel, ctrl, site_xpos, site_xmat, sensordata, gi, fst, ist,
-                arm_i, arm_f, bias_est, filt, null_t, jp, jr, jac, plat_i, plat_f,
+                arm_i, arm_f, bias_est, filt, null_t, xaxis, xanchor, jac, plat_i, plat_f,
                 cst, vec, zod_fixed, k_m, d_m, haptic, effort, Yp_u, Yp_c, YF_u, YF_c, Om,
                 win, e, x0d, off, fetched, ft_noise,
                 x, v, q, w, F, xi, xid, jq,
                 vd, wd, f, t, taud, taum, fn, fd, mu, attr, zod, whtel, misc):
     """Ports read -> strategy tick (or hold) -> joint and platform torques written."""
-    nv = gi[G_NV]
     qd = np.empty(7)
     for i in range(2):
         ai = arm_i[i]
-        _mj_jac_site(mp, dp, jp.ctypes.data, jr.ctypes.data, ai[A_PALM])
+        ps = ai[A_PALM]
+        # palm Jacobian of the serial hinge chain, from the joint axes and anchors of the same
+        # forward pass as the site pose: J_p = a x (p - anchor), J_r = a (what mj_jacSite
+        # computes, in another summation order)
         for c in range(7):
-            col = ai[7 + c]
-            for r in range(3):
-                jac[i, r, c] = jp[r * nv + col]
-                jac[i, 3 + r, c] = jr[r * nv + col]
-            qd[c] = qvel[col]
+            jn = ai[A_JNT + c]
+            ax, ay, az = xaxis[jn, 0], xaxis[jn, 1], xaxis[jn, 2]
+            dx = site_xpos[ps, 0] - xanchor[jn, 0]
+            dy = site_xpos[ps, 1] - xanchor[jn, 1]
+            dz = site_xpos[ps, 2] - xanchor[jn, 2]
+            jac[i, 0, c] = ay * dz - az * dy
+            jac[i, 1, c] = az * dx - ax * dz
+            jac[i, 2, c] = ax * dy - ay * dx
+            jac[i, 3, c], jac[i, 4, c], jac[i, 5, c] = ax, ay, az
+            qd[c] = qvel[ai[7 + c]]
             jq[i, c] = qpos[ai[c]]
         for r in range(6):
             s = 0.0
@@ -246,8 +251,8 @@ def _first_half(mp, dp, qpos, qvel, ctrl, site_xpos, site_xmat, sensordata, gi, 
 
 @njit(cache=True)
 def run_ticks(n, begin, mp, dp, qpos, qvel, ctrl, site_xpos, site_xmat, sensordata, xpos,
-              xquat, gi, fst, ist, arm_i, arm_f, bias_est, filt, null_t, jp, jr, jac, plat_i,
-              plat_f, cst, vec, zod_fixed, k_m, d_m, haptic, effort, Yp_u, Yp_c, YF_u, YF_c,
+              xquat, gi, fst, ist, arm_i, arm_f, bias_est, filt, null_t, xaxis, xanchor, jac,
+              plat_i, plat_f, cst, vec, zod_fixed, k_m, d_m, haptic, effort, Yp_u, Yp_c, YF_u, YF_c,
               Om, win, e, x0d, off, fetched, ft_noise,
               x, v, q, w, F, xi, xid, jq, vd, wd, f, t, taud, taum, fn, fd, mu, attr, zod,
               whtel, misc,
@@ -260,7 +265,7 @@ def run_ticks(n, begin, mp, dp, qpos, qvel, ctrl, site_xpos, site_xmat, sensorda
     there (row = log row): replaying them with bare ``mj_step`` is the trial's physics floor."""
     if begin:
         _first_half(mp, dp, qpos, qvel, ctrl, site_xpos, site_xmat, sensordata, gi, fst, ist,
-                    arm_i, arm_f, bias_est, filt, null_t, jp, jr, jac, plat_i, plat_f,
+                    arm_i, arm_f, bias_est, filt, null_t, xaxis, xanchor, jac, plat_i, plat_f,
                     cst, vec, zod_fixed, k_m, d_m, haptic, effort, Yp_u, Yp_c, YF_u, YF_c, Om,
                     win, e, x0d, off, fetched, ft_noise[0], x, v, q, w, F, xi, xid, jq,
                     vd, wd, f, t, taud, taum, fn, fd, mu, attr, zod, whtel, misc)
@@ -338,7 +343,7 @@ def run_ticks(n, begin, mp, dp, qpos, qvel, ctrl, site_xpos, site_xmat, sensorda
         raw = sensordata[gi[G_SCALE]] / GRAVITY_M_S2
         fst[F_SCALE] += fst[F_SCALE_A] * (raw - fst[F_SCALE])
         _first_half(mp, dp, qpos, qvel, ctrl, site_xpos, site_xmat, sensordata, gi, fst, ist,
-                    arm_i, arm_f, bias_est, filt, null_t, jp, jr, jac, plat_i, plat_f,
+                    arm_i, arm_f, bias_est, filt, null_t, xaxis, xanchor, jac, plat_i, plat_f,
                     cst, vec, zod_fixed, k_m, d_m, haptic, effort, Yp_u, Yp_c, YF_u, YF_c, Om,
                     win, e, x0d, off, fetched, ft_noise[k + 1], x, v, q, w, F, xi, xid, jq,
                     vd, wd, f, t, taud, taum, fn, fd, mu, attr, zod, whtel, misc)
@@ -389,6 +394,7 @@ class FastDriver:
             arm_i[i, 0:7], arm_i[i, 7:14], arm_i[i, 14:21] = a.qadr, a.dadr, a.act
             arm_i[i, A_PALM], arm_i[i, A_FT], arm_i[i, A_FORCE] = a.palm_site, a.ft_site, \
                 a.force_adr
+            arm_i[i, A_JNT:A_JNT + 7] = a.joint_ids
             arm_f[i, 0:3], arm_f[i, 3:10], arm_f[i, 10:17] = a.sensor_bias, a.tau_limit, a.q_rest
             arm_f[i, A_MASS], arm_f[i, A_ALPHA] = a.tool_mass, a.alpha
             arm_f[i, A_KNS], arm_f[i, A_DNS], arm_f[i, A_NOISE] = a.k_ns, a.d_ns, a.noise_std
@@ -399,7 +405,6 @@ class FastDriver:
         self.bias_est = np.array([a.bias_estimate for a in tw.arms], dtype=float)
         self.filt = np.array([a.filtered for a in tw.arms], dtype=float)
         self.null_t = np.array([a._null_t for a in tw.arms], dtype=float)
-        self.jp, self.jr = np.zeros(3 * m.nv), np.zeros(3 * m.nv)
         self.jac = np.zeros((2, 6, 7))
         plat_i = np.zeros((2, 20), dtype=np.int64)
         for i, pf in enumerate(tw.platforms):
@@ -430,6 +435,12 @@ class FastDriver:
         self.hand = z(6)
         self.inputs = z((0, 0))
         self.begun = False
+        # the arguments of run_ticks that are the same arrays at every call
+        self._head = (self.mp, self.dp, *self.views, self.gi, self.fst, self.ist, self.arm_i,
+                      self.arm_f, self.bias_est, self.filt, self.null_t, d.xaxis, d.xanchor,
+                      self.jac, self.plat_i, self.plat_f, *self.consts, *self.sstate)
+        self._mid = (*self.obs, *self.out)
+        self._tail = (loop.log.data, loop.log.mode_codes, d.xfrc_applied)
 
     def record_inputs(self) -> np.ndarray:
         """Start recording every tick's ``ctrl`` (nu) and object wrench (6) (benchmarks)."""
@@ -485,12 +496,8 @@ class FastDriver:
             legs = (z, self.lscal, self.lvec, z, z, z, z, z, z, self._dummy_noise, np.zeros(2))
         begin = not self.begun
         self.begun = True
-        run_ticks(n, begin, self.mp, self.dp, *self.views, self.gi, self.fst, self.ist,
-                  self.arm_i, self.arm_f, self.bias_est, self.filt, self.null_t, self.jp,
-                  self.jr, self.jac, self.plat_i, self.plat_f, *self.consts, *self.sstate,
-                  self._ft_block(n, begin), *self.obs, *self.out,
-                  use_legs, foot, *legs, float(screws_done), self.hand, loop.log.data,
-                  loop.log.mode_codes, loop.twin.data.xfrc_applied, self.inputs)
+        run_ticks(n, begin, *self._head, self._ft_block(n, begin), *self._mid, use_legs, foot,
+                  *legs, float(screws_done), self.hand, *self._tail, self.inputs)
         loop.log.n = int(self.ist[I_LOG_N])
         loop.twin._scale_display = float(self.fst[F_SCALE])
         loop.mode = _k.MODE_NAMES[self.ist_mode()]

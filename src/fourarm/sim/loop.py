@@ -9,8 +9,7 @@ held (zero-order hold, as on the real 200 Hz node).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 import numpy as np
 
@@ -25,9 +24,9 @@ from fourarm.strategies.types import Telemetry
 SIDE_NAMES = ("left", "right")
 
 
-@dataclass(frozen=True)
-class Percept:
-    """What an operator can perceive at one instant (positions world frame)."""
+class Percept(NamedTuple):
+    """What an operator can perceive at one instant (positions world frame). Immutable; a
+    named tuple because one is built per planning update in the compiled loop."""
 
     t_s: float
     palm_position_m: np.ndarray  # (2, 3) seen

@@ -88,6 +88,7 @@ def run_trial(p: Params, seed: int = 0, participant: str = "default",
     m.update(trial_metrics(durations, falls, log))
     if hasattr(op, "workload_proxies"):
         m["workload_proxies"] = op.workload_proxies()
+    m["sim_time_s"] = loop.tick_count * p.timing.control_dt_s
     m["wall_time_s"] = wall
     return TrialResult(p, seed, participant, log, m, wall)
 
@@ -98,18 +99,29 @@ def _atomic_write(path: Path, write) -> None:
     os.replace(tmp, path)
 
 
-def write_parquet(result: TrialResult, path: Path) -> None:
+PARQUET_ROW_GROUP = 16384  # rows per row group: written one at a time (bounded memory)
+
+
+def _arrow_chunk(log: dict, lo: int, hi: int):
     import pyarrow as pa
-    import pyarrow.parquet as pq
 
     cols = {}
-    for k, v in result.log.items():
+    for k, v in log.items():
+        v = v[lo:hi]
         if k == "mode":
             cols[k] = pa.array(list(v), type=pa.string())
         elif k == "t_s" or np.asarray(v).dtype.kind in "bi":
-            cols[k] = pa.array(np.asarray(v))
+            cols[k] = pa.array(np.ascontiguousarray(v))
         else:  # float32 keeps 1e-7 relative precision (sub-micrometre on positions)
             cols[k] = pa.array(np.asarray(v, dtype=np.float32))
+    return pa.table(cols)
+
+
+def write_parquet(result: TrialResult, path: Path) -> None:
+    """The log as ``trial.parquet``, one row group of ``PARQUET_ROW_GROUP`` rows at a time
+    (a 300 s trial's columns are never all converted at once)."""
+    import pyarrow.parquet as pq
+
     s = result.params.sim
     meta = {
         "fourarm.config_toml": params_to_toml(result.params),
@@ -120,8 +132,21 @@ def write_parquet(result: TrialResult, path: Path) -> None:
         "base_pose_world_left": json.dumps(list(s.base_pose_world_left)),
         "base_pose_world_right": json.dumps(list(s.base_pose_world_right)),
     }
-    table = pa.table(cols).replace_schema_metadata(meta)
-    _atomic_write(path, lambda t: pq.write_table(table, t, compression="zstd"))
+    n = len(result.log["t_s"])
+    first = _arrow_chunk(result.log, 0, min(n, PARQUET_ROW_GROUP))
+    schema = first.schema.with_metadata(meta)
+    # dictionary encoding only where values repeat (the string columns): on float signals it
+    # costs time and memory and falls back to plain encoding anyway
+    strings = [f.name for f in schema if str(f.type) == "string"]
+
+    def write(tmp: Path) -> None:
+        with pq.ParquetWriter(tmp, schema, compression="zstd", use_dictionary=strings) as w:
+            w.write_table(first.replace_schema_metadata(meta))
+            for lo in range(PARQUET_ROW_GROUP, n, PARQUET_ROW_GROUP):
+                chunk = _arrow_chunk(result.log, lo, min(n, lo + PARQUET_ROW_GROUP))
+                w.write_table(chunk.replace_schema_metadata(meta))
+
+    _atomic_write(path, write)
 
 
 def plot_forces(result: TrialResult, path: Path) -> None:
