@@ -140,3 +140,19 @@ def test_planning_layer_runs_once_per_period():
         assert vp.plan_every == every
         assert len(calls) == -(-loop.n_ticks // every)
         np.testing.assert_allclose(np.diff(calls), every * p.timing.control_dt_s, atol=1e-9)
+
+
+def test_disable_flags_view_is_the_models_field():
+    """The lazy-sensor switch writes model.opt.disableflags and leaves it as it was."""
+    p = load_params(strategy="U")
+    loop = ClosedLoop(p, ScriptedOperator(p), max_time_s=0.1)
+    m = loop.twin.model
+    view = fastloop.disable_flags_view(m)
+    assert view is not None and view.shape == (1,)
+    m.opt.disableflags = 4
+    assert int(view[0]) == 4
+    view[0] = 0
+    assert int(m.opt.disableflags) == 0
+    loop.advance(5)
+    assert loop.fast_driver().gi[fastloop.G_LAZY_SENSORS] == 1
+    assert int(m.opt.disableflags) == 0  # restored after every control period

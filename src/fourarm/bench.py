@@ -143,7 +143,9 @@ def bench_trial(max_time_s: float) -> dict:
     process) against its physics floor: the same
     ``mj_step`` calls on the same model from the same initial state with the trial's recorded
     controls and hand wrench replayed, nothing else (the same contacts, hence the same cost
-    per step; the replay reproduces the trial's final state, reported as a check)."""
+    per step; sensors evaluated on the same steps as in the trial: the last physics step of
+    each control period). The replay reproduces the trial's final state, reported as a
+    check."""
     import copy
 
     from fourarm.sim import fastloop
@@ -171,10 +173,12 @@ def bench_trial(max_time_s: float) -> dict:
     obj = tw.object_body if tw.has_object else -1
     args = (tw.model._address, d0._address, d0.ctrl, d0.xfrc_applied, cap["inputs"])
     warm = copy.copy(d0)
+    drv = loop.fast_driver()
+    lazy = bool(drv.gi[fastloop.G_LAZY_SENSORS])
     fastloop.replay_inputs(tw.model._address, warm._address, warm.ctrl, warm.xfrc_applied,
-                           cap["inputs"], 1, obj, tw.substeps)  # compiled before timing
+                           cap["inputs"], 1, obj, tw.substeps, lazy, drv.opt_flags)  # compile
     t0 = time.perf_counter()
-    fastloop.replay_inputs(*args, n_ticks, obj, tw.substeps)
+    fastloop.replay_inputs(*args, n_ticks, obj, tw.substeps, lazy, drv.opt_flags)
     physics = time.perf_counter() - t0
     replay_diff = float(np.max(np.abs(d0.qpos - tw.data.qpos)))
     n_steps = n_ticks * tw.substeps

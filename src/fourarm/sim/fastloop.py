@@ -59,11 +59,52 @@ A_PALM, A_FT, A_FORCE, A_JNT, N_ARM_I = 21, 22, 23, 24, 31  # joint ids 24-30
 A_MASS, A_ALPHA, A_KNS, A_DNS, A_NOISE, N_ARM_F = 17, 18, 19, 20, 21, 22
 # per-platform indices (``plat_i`` rows): qadr 0-4, dadr 5-9, motor 10-14, foot 15-19
 # global indices (``gi``)
-G_OBJECT, G_SCALE, G_SUBSTEPS, G_NV, G_HANDS, N_GI = range(6)
+G_OBJECT, G_SCALE, G_SUBSTEPS, G_NV, G_HANDS, G_LAZY_SENSORS, N_GI = range(7)
+SENSOR_OFF = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
 # leg scalars (``lscal``), see VirtualParticipant.legs_constants
 L_GAIN, L_YAW, L_NOISE_K, L_DT, L_LD, L_LR, L_REST = range(7)
 # leg vectors (``lvec`` rows)
 LV_K0, LV_KCAP, LV_DTIME, LV_MVC, LV_FLOOR = range(5)
+
+
+def disable_flags_view(model) -> np.ndarray | None:
+    """A one-element int32 view of ``model.opt.disableflags`` inside the mjModel struct, found
+    by writing two probe values through the Python binding and looking for the one int that
+    follows them; None where it is not found exactly once (then sensors stay on)."""
+    import ctypes
+    import sys
+
+    span = 16384
+    old = int(model.opt.disableflags)
+    probes = []
+    try:
+        for value in (0x2A5A5, 0x11234):
+            model.opt.disableflags = value
+            probes.append(np.frombuffer(ctypes.string_at(model._address, span), dtype=np.int32))
+    finally:
+        model.opt.disableflags = old
+    if sys.byteorder != "little":
+        return None
+    hits = np.flatnonzero((probes[0] == 0x2A5A5) & (probes[1] == 0x11234))
+    if len(hits) != 1:
+        return None
+    cell = (ctypes.c_int32 * 1).from_address(model._address + 4 * int(hits[0]))
+    view = np.frombuffer(cell, dtype=np.int32)
+    return view if int(view[0]) == old else None
+
+
+@njit(cache=True)
+def _physics(mp, dp, substeps, lazy_sensors, opt_flags):
+    """``substeps`` mj_step calls. With ``lazy_sensors`` the sensors (the F/T sensors' extra
+    post-constraint pass, the scale) are computed only on the last one, the only one whose
+    readings the control tick uses; sensors never act on the dynamics, so the trajectory is
+    the same (tested)."""
+    base = opt_flags[0]
+    for s in range(substeps):
+        if lazy_sensors:
+            opt_flags[0] = base if s == substeps - 1 else base | SENSOR_OFF
+        _mj_step(mp, dp)
+    opt_flags[0] = base
 
 
 @njit(cache=True)
@@ -257,7 +298,7 @@ def run_ticks(n, begin, mp, dp, qpos, qvel, ctrl, site_xpos, site_xmat, sensorda
               x, v, q, w, F, xi, xid, jq, vd, wd, f, t, taud, taum, fn, fd, mu, attr, zod,
               whtel, misc,
               use_legs, foot_given, xi_eq, lscal, lvec, act, m_a, m_f, m_r, f_rate, r_rate,
-              leg_noise, leg_acc, screws_done, hand, log, log_mode, xfrc, inputs):
+              leg_noise, leg_acc, screws_done, hand, log, log_mode, xfrc, opt_flags, inputs):
     """Finish ``n`` ticks (feet, log row, physics, scale) and do the first half of the next.
     With ``begin`` the current tick's first half is done first. ``leg_noise`` (n, 2, 2, 5),
     ``ft_noise`` (n + 1, 2, 3) hold the standard normals of the ticks in this call. Where
@@ -337,8 +378,8 @@ def run_ticks(n, begin, mp, dp, qpos, qvel, ctrl, site_xpos, site_xmat, sensorda
                 if obj >= 0:
                     for r in range(6):
                         inputs[row_n, nu + r] = xfrc[obj, r]
+        _physics(mp, dp, gi[G_SUBSTEPS], gi[G_LAZY_SENSORS] == 1, opt_flags)
         for _ in range(gi[G_SUBSTEPS]):
-            _mj_step(mp, dp)
             fst[F_TIME] += fst[F_PHYS_DT]  # what mj_step does to d.time
         raw = sensordata[gi[G_SCALE]] / GRAVITY_M_S2
         fst[F_SCALE] += fst[F_SCALE_A] * (raw - fst[F_SCALE])
@@ -371,8 +412,12 @@ class FastDriver:
         self.views = (d.qpos, d.qvel, d.ctrl, d.site_xpos, d.site_xmat, d.sensordata, d.xpos,
                       d.xquat)
         hands = hasattr(loop.operator, "hands") and tw.has_object
+        self.opt_flags = disable_flags_view(m)
+        lazy = self.opt_flags is not None
+        if not lazy:
+            self.opt_flags = np.zeros(1, dtype=np.int32)
         self.gi = np.array((tw.object_body if tw.has_object else -1, tw.scale_adr,
-                            tw.substeps, m.nv, int(hands)), dtype=np.int64)
+                            tw.substeps, m.nv, int(hands), int(lazy)), dtype=np.int64)
         fst = np.zeros(N_FST)
         fst[F_SCALE] = tw.scale_reading_kg()
         fst[F_T0] = tw.t0
@@ -440,7 +485,7 @@ class FastDriver:
                       self.arm_f, self.bias_est, self.filt, self.null_t, d.xaxis, d.xanchor,
                       self.jac, self.plat_i, self.plat_f, *self.consts, *self.sstate)
         self._mid = (*self.obs, *self.out)
-        self._tail = (loop.log.data, loop.log.mode_codes, d.xfrc_applied)
+        self._tail = (loop.log.data, loop.log.mode_codes, d.xfrc_applied, self.opt_flags)
 
     def record_inputs(self) -> np.ndarray:
         """Start recording every tick's ``ctrl`` (nu) and object wrench (6) (benchmarks)."""
@@ -510,7 +555,8 @@ class FastDriver:
 
 
 @njit(cache=True)
-def replay_inputs(mp, dp, ctrl, xfrc, inputs, n_ticks, obj, substeps):
+def replay_inputs(mp, dp, ctrl, xfrc, inputs, n_ticks, obj, substeps, lazy_sensors,
+                  opt_flags):
     """Bare physics: the recorded ``ctrl`` and object wrench of each tick, ``substeps``
     ``mj_step`` calls per tick, nothing else (the floor ``fourarm bench`` compares against)."""
     nu = ctrl.shape[0]
@@ -520,5 +566,4 @@ def replay_inputs(mp, dp, ctrl, xfrc, inputs, n_ticks, obj, substeps):
         if obj >= 0:
             for r in range(6):
                 xfrc[obj, r] = inputs[k, nu + r]
-        for _ in range(substeps):
-            _mj_step(mp, dp)
+        _physics(mp, dp, substeps, lazy_sensors, opt_flags)
