@@ -298,7 +298,8 @@ def run_ticks(n, begin, mp, dp, qpos, qvel, ctrl, site_xpos, site_xmat, sensorda
               x, v, q, w, F, xi, xid, jq, vd, wd, f, t, taud, taum, fn, fd, mu, attr, zod,
               whtel, misc,
               use_legs, foot_given, xi_eq, lscal, lvec, act, m_a, m_f, m_r, f_rate, r_rate,
-              leg_noise, leg_acc, screws_done, hand, log, log_mode, xfrc, opt_flags, inputs):
+              leg_noise, leg_acc, screws_done, hand, log, log_mode, xfrc, opt_flags, pbuf,
+              inputs):
     """Finish ``n`` ticks (feet, log row, physics, scale) and do the first half of the next.
     With ``begin`` the current tick's first half is done first. ``leg_noise`` (n, 2, 2, 5),
     ``ft_noise`` (n + 1, 2, 3) hold the standard normals of the ticks in this call. Where
@@ -388,7 +389,31 @@ def run_ticks(n, begin, mp, dp, qpos, qvel, ctrl, site_xpos, site_xmat, sensorda
                     cst, vec, zod_fixed, k_m, d_m, haptic, effort, Yp_u, Yp_c, YF_u, YF_c, Om,
                     win, e, x0d, off, fetched, ft_noise[k + 1], x, v, q, w, F, xi, xid, jq,
                     vd, wd, f, t, taud, taum, fn, fd, mu, attr, zod, whtel, misc)
+    _write_percept(pbuf, x, xi, xid, taum, xpos, xquat, obj, fst, ist)
     return n
+
+
+# layout of the percept buffer (``pbuf``): what the operator perceives after a call
+P_PALMS, P_OBJ, P_QUAT, P_SCALE, P_XI, P_XID, P_TAU, P_T, P_MODE, N_P = (
+    0, 6, 9, 13, 14, 24, 34, 44, 45, 46)
+
+
+@njit(cache=True)
+def _write_percept(pbuf, x, xi, xid, taum, xpos, xquat, obj, fst, ist):
+    for i in range(2):
+        for r in range(3):
+            pbuf[P_PALMS + 3 * i + r] = x[i, r]
+        for r in range(5):
+            pbuf[P_XI + 5 * i + r] = xi[i, r]
+            pbuf[P_XID + 5 * i + r] = xid[i, r]
+            pbuf[P_TAU + 5 * i + r] = taum[i, r]
+    for r in range(3):
+        pbuf[P_OBJ + r] = xpos[obj, r] if obj >= 0 else np.nan
+    for r in range(4):
+        pbuf[P_QUAT + r] = xquat[obj, r] if obj >= 0 else (1.0 if r == 0 else 0.0)
+    pbuf[P_SCALE] = fst[F_SCALE]
+    pbuf[P_T] = fst[F_TIME] - fst[F_T0]
+    pbuf[P_MODE] = ist[I_MODE]
 
 
 class FastDriver:
@@ -485,7 +510,9 @@ class FastDriver:
                       self.arm_f, self.bias_est, self.filt, self.null_t, d.xaxis, d.xanchor,
                       self.jac, self.plat_i, self.plat_f, *self.consts, *self.sstate)
         self._mid = (*self.obs, *self.out)
-        self._tail = (loop.log.data, loop.log.mode_codes, d.xfrc_applied, self.opt_flags)
+        self.pbuf = np.zeros(N_P)
+        self._tail = (loop.log.data, loop.log.mode_codes, d.xfrc_applied, self.opt_flags,
+                      self.pbuf)
 
     def record_inputs(self) -> np.ndarray:
         """Start recording every tick's ``ctrl`` (nu) and object wrench (6) (benchmarks)."""
@@ -499,17 +526,11 @@ class FastDriver:
         """What the operator perceives now (``ClosedLoop.percept`` of the reference path)."""
         from fourarm.sim.loop import Percept
 
-        tw, d = self.loop.twin, self.loop.twin.data
-        palms = d.site_xpos[self.arm_i[:, A_PALM]]
-        if tw.has_object:
-            b = self.gi[G_OBJECT]
-            opos, oquat = d.xpos[b].copy(), d.xquat[b].copy()
-        else:
-            opos, oquat = np.full(3, np.nan), np.array((1.0, 0, 0, 0))
-        xi, xid = self.obs[5], self.obs[6]
-        return Percept(self.fst[F_TIME] - self.fst[F_T0], palms, opos, oquat,
-                       float(self.fst[F_SCALE]), xi.copy(), xid.copy(), self.out[5].copy(),
-                       _k.MODE_NAMES[self.ist_mode()])
+        b = self.pbuf.copy()  # written by the kernel at the end of each call; views below
+        return Percept(float(b[P_T]), b[P_PALMS:P_OBJ].reshape(2, 3), b[P_OBJ:P_QUAT],
+                       b[P_QUAT:P_SCALE], float(b[P_SCALE]), b[P_XI:P_XID].reshape(2, 5),
+                       b[P_XID:P_TAU].reshape(2, 5), b[P_TAU:P_T].reshape(2, 5),
+                       _k.MODE_NAMES[int(b[P_MODE])])
 
     def ist_mode(self) -> int:
         return int(self.ist[I_MODE])
