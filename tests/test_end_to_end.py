@@ -2,6 +2,7 @@
 
 import json
 
+import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
@@ -81,3 +82,22 @@ def test_rerun_recording_is_written(tmp_path):
     data = (out / "trial.rrd").read_bytes()
     assert data[:4] == b"RRF2" and len(data) > 20_000
     assert b"world/arm_left" in data and b"signals/force_meas_right_n" in data
+
+
+def test_min_max_envelope_keeps_every_extreme():
+    from fourarm.sim.trial import min_max_envelope
+
+    rng = np.random.default_rng(3)
+    t = np.arange(20000) * 0.005
+    y = rng.normal(size=t.size)
+    y[12345] = 40.0  # a one-sample spike must survive
+    tb, out = min_max_envelope(t, {"y": y}, bins=1000)
+    e = out["y"]
+    assert len(tb) == len(e) == 2000 and np.all(np.diff(tb) >= 0)
+    assert e.max() == 40.0 and e.min() == y.min()
+    edges = np.linspace(0, t.size, 1001).astype(int)
+    for k in rng.integers(0, 1000, 20):
+        seg = y[edges[k]:edges[k + 1]]
+        assert e[2 * k] == seg.min() and e[2 * k + 1] == seg.max()
+    t2, out2 = min_max_envelope(t[:100], {"y": y[:100]}, bins=1000)
+    assert np.array_equal(t2, t[:100]) and np.array_equal(out2["y"], y[:100])

@@ -149,15 +149,37 @@ def write_parquet(result: TrialResult, path: Path) -> None:
     _atomic_write(path, write)
 
 
+def min_max_envelope(t: np.ndarray, signals: dict, bins: int = 1200):
+    """Each signal reduced to its minimum and maximum per time bin, in time order (2 points
+    per bin): what a ~1000-pixel-wide line shows, peaks kept, at a fraction of the drawing
+    cost of every 5 ms sample. Returns (t, {name: values}); short logs are returned as
+    they are."""
+    n = len(t)
+    if n <= 2 * bins:
+        return t, signals
+    edges = np.linspace(0, n, bins + 1).astype(int)
+    starts = edges[:-1]
+    out = {}
+    for k, y in signals.items():
+        y = np.asarray(y, dtype=float)
+        lo = np.minimum.reduceat(y, starts)
+        hi = np.maximum.reduceat(y, starts)
+        out[k] = np.column_stack((lo, hi)).ravel()
+    tb = np.column_stack((t[starts], t[np.maximum(edges[1:] - 1, starts)])).ravel()
+    return tb, out
+
+
 def plot_forces(result: TrialResult, path: Path) -> None:
-    """The paper's Figure 8 for this trial."""
+    """The paper's Figure 8 for this trial (signals drawn as min/max envelopes per 1/1200 of
+    the trial, see :func:`min_max_envelope`)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    log = result.log
-    t = log["t_s"]
+    names = ["grasped", "coordinated"] + [f"force_{k}_{s}_n" for k in ("meas", "des")
+                                          for s in ("left", "right")]
+    t, log = min_max_envelope(result.log["t_s"], {k: result.log[k] for k in names})
     fig, axes = plt.subplots(3, 1, figsize=(9, 6), sharex=True,
                              gridspec_kw={"height_ratios": [3, 3, 1]})
     for ax, side, c in ((axes[0], "left", "tab:orange"), (axes[1], "right", "tab:blue")):
