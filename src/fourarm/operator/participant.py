@@ -52,9 +52,14 @@ class _Plan:
     def __init__(self, x0, xf, t0: float, duration: float):
         self.x0, self.xf = np.asarray(x0, float).copy(), np.asarray(xf, float).copy()
         self.t0, self.duration = t0, duration
+        self._delta = self.xf - self.x0
 
     def at(self, t: float) -> np.ndarray:
-        return minimum_jerk(self.x0, self.xf, t - self.t0, self.duration)
+        """``minimum_jerk(x0, xf, t - t0, duration)``, the same arithmetic inlined."""
+        if self.duration <= 0:
+            return self.xf.copy()
+        tau = min(max((t - self.t0) / self.duration, 0.0), 1.0)
+        return self.x0 + self._delta * (tau**3 * (10 - 15 * tau + 6 * tau * tau))
 
     def done(self, t: float) -> bool:
         return t >= self.t0 + self.duration
@@ -130,6 +135,9 @@ class VirtualParticipant:
         self.slip_hist = DelayLine(0.5, self.dt)
         self.slip_rate = 0.0
         self.vis_err = np.zeros((3, 3))
+        a = math.exp(-self.dt / 0.2)
+        self._vis_ar = (a, math.sqrt(1 - a * a) * VISUAL_NOISE_M)
+        self._centre_lim = (np.array(trained.platform.joint_limit) * 0.9)[:3]
         self.stable_s = 0.0
         self.contact_s = 0.0
         self.screw_k = 0
@@ -162,9 +170,8 @@ class VirtualParticipant:
                               percept.object_quat_wxyz, percept.scale_kg, percept.mode))
         palms, obj, quat, scale, mode = seen
         # slowly varying estimation error (AR(1), ~0.2 s correlation), not white per tick
-        a = math.exp(-self.dt / 0.2)
-        self.vis_err = a * self.vis_err + math.sqrt(1 - a * a) * VISUAL_NOISE_M * \
-            self.rng.standard_normal((3, 3))
+        a, c = self._vis_ar
+        self.vis_err = a * self.vis_err + c * self.rng.standard_normal((3, 3))
         return palms + self.vis_err[:2], obj + self.vis_err[2], quat, scale, mode
 
     @staticmethod
@@ -473,8 +480,8 @@ class VirtualParticipant:
             self.center_xi[0] += step[1] / self.Yc[1, 0]
             self.center_xi[1] += step[0] / self.Yc[0, 1]
             self.center_xi[2] += step[2] / self.Yc[2, 2]
-            lim = np.array(self.p.platform.joint_limit) * 0.9
-            self.center_xi[:3] = np.clip(self.center_xi[:3], -lim[:3], lim[:3])
+            lim = self._centre_lim
+            self.center_xi[:3] = np.minimum(np.maximum(self.center_xi[:3], -lim), lim)
             xi = np.zeros((2, 5))
             xi[j] = self.center_xi
             gain_yaw = self.Yc[3, 4]
@@ -502,13 +509,14 @@ class VirtualParticipant:
             # palms or sit off-centre), and only the palms' tilt difference per palm; along
             # the grasp axis the palms press into the object on purpose
             diff = err - (err[0] + err[1]) / 2
-            err = diff + (self.obj_plan.at(t) - obj)
-            err[:, 1] = self.obj_plan.at(t)[1] - obj[1]
+            at = self.obj_plan.at(t)
+            err = diff + (at - obj)
+            err[:, 1] = at[1] - obj[1]
         elif self.steps[min(self.step, len(self.steps) - 1)][0] == "grasp" and \
                 self._grasp_stage != "approach":
             err[:, 1] = 0.0  # touching / squeezing: pressing along y is intended
         self.correction += 1.5 * k * self.dt * err
-        self.correction = np.clip(self.correction, -0.05, 0.05)
+        self.correction = np.minimum(np.maximum(self.correction, -0.05), 0.05)
         goal = targets + self.correction
         lagged = self.lag.push(goal[nd].copy())
         moving_sideways = abs(goal[dom][1] - palms[dom][1]) > 0.03
