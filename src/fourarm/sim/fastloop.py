@@ -549,8 +549,9 @@ class FastDriver:
 
     def run(self, n: int, foot: np.ndarray | None, leg_noise: np.ndarray | None,
             screws_done: float) -> None:
-        """Finish ``n`` ticks (see :func:`run_ticks`)."""
-        loop, op = self.loop, self.loop.operator
+        """Finish ``n`` ticks (see :func:`run_ticks`): the operator's legs when ``foot`` is
+        None, else the given foot forces (2, 5)."""
+        op = self.loop.operator
         use_legs = foot is None
         if use_legs:
             fat = op.fatigue
@@ -564,15 +565,69 @@ class FastDriver:
         self.begun = True
         run_ticks(n, begin, *self._head, self._ft_block(n, begin), *self._mid, use_legs, foot,
                   *legs, float(screws_done), self.hand, *self._tail, self.inputs)
-        loop.log.n = int(self.ist[I_LOG_N])
-        loop.twin._scale_display = float(self.fst[F_SCALE])
-        loop.mode = _k.MODE_NAMES[self.ist_mode()]
-        loop.last_tau_m = self.out[5].copy()
 
     def first_half(self) -> None:
         """The ports and strategy of the current tick (before the operator acts)."""
         if not self.begun:
             self.run(0, self._dummy25, None, 0.0)
+            self.sync()
+
+    def sync(self) -> None:
+        """Copy what the loop object exposes (log length, mode, last platform command, scale
+        display) from the kernel's state."""
+        loop = self.loop
+        loop.log.n = int(self.ist[I_LOG_N])
+        loop.twin._scale_display = float(self.fst[F_SCALE])
+        loop.mode = _k.MODE_NAMES[self.ist_mode()]
+        loop.last_tau_m = self.out[5].copy()
+
+    def advance(self, max_ticks: int, ticks_left: int) -> int:
+        """Up to ``max_ticks`` (and ``ticks_left``) ticks; see ``ClosedLoop.advance``."""
+        loop, op = self.loop, self.loop.operator
+        hands = getattr(op, "hands", None) if loop.twin.has_object else None
+        hand = self.hand
+        limit = min(max_ticks, ticks_left)
+        done = 0
+        if self.planner:
+            every = op.plan_every
+            fat = op.fatigue
+            legs_mid = (self.lscal, self.lvec, op.activation, fat.m_a, fat.m_f, fat.m_r,
+                        fat.f, fat.r)
+            head, mid, tail = self._head, self._mid, self._tail
+            ft0 = self._ft_block(0, False) if self.noise_std <= 0 else None
+            while done < limit:
+                k = op._tick % every
+                if k == 0:
+                    op.plan(self.percept())
+                    if hands is not None:  # applied in the kernel, NaN -> 0
+                        hf, ht = hands()
+                        loop.hand = (hf, ht)
+                        hand[:3], hand[3:] = hf, ht
+                n = 1 if op.done else min(every - k, limit - done)
+                if ft0 is None or ft0.shape[0] < n + 1:
+                    ft0 = self._ft_block(n, False)
+                run_ticks(n, False, *head, ft0, *mid, True, self._dummy25, op.xi_eq, *legs_mid,
+                          op.leg_noise[k:k + n], op.leg_acc, float(op.screws_done), hand,
+                          *tail, self.inputs)
+                if self.noise_std > 0:
+                    ft0 = None
+                op._tick += n
+                done += n
+                if op.done:
+                    break
+        else:
+            while done < limit:
+                foot = np.asarray(op.act(self.percept(), loop.rng), dtype=float)
+                if hands is not None:
+                    hf, ht = hands()
+                    loop.hand = (hf, ht)
+                    hand[:3], hand[3:] = hf, ht
+                self.run(1, foot, None, getattr(op, "screws_done", 0))
+                done += 1
+                if getattr(op, "done", False):
+                    break
+        self.sync()
+        return done
 
 
 @njit(cache=True)

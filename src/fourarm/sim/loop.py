@@ -232,32 +232,8 @@ class ClosedLoop:
                 if getattr(self.operator, "done", False):
                     break
             return n
-        drv, op = self.fast_driver(), self.operator
-        done = 0
-        while done < max_ticks and self.tick_count < self.n_ticks:
-            left = min(max_ticks - done, self.n_ticks - self.tick_count)
-            percept = drv.percept()
-            if drv.planner:
-                k = op._tick % op.plan_every
-                if k == 0:
-                    op.plan(percept)
-                n = 1 if getattr(op, "done", False) else min(op.plan_every - k, left)
-                noise = op.leg_noise[k:k + n]
-                op._tick += n
-                foot = None
-            else:
-                foot = np.asarray(op.act(percept, self.rng), dtype=float)
-                n, noise = 1, None
-            hands = getattr(op, "hands", None)
-            if hands is not None and self.twin.has_object:  # applied in the kernel, NaN -> 0
-                hf, ht = hands()
-                self.hand = (hf, ht)
-                drv.hand[:3], drv.hand[3:] = hf, ht
-            drv.run(n, foot, noise, getattr(op, "screws_done", 0))
-            done += n
-            self.tick_count += n
-            if getattr(op, "done", False):
-                break
+        done = self.fast_driver().advance(max_ticks, self.n_ticks - self.tick_count)
+        self.tick_count += done
         return done
 
     def run(self, until=None, progress=None) -> None:
