@@ -138,20 +138,12 @@ def bench_compiled_tick(seconds: float) -> float:
     return float(np.median(np.array(samples[100:])) / 1e3)
 
 
-def bench_trial(max_time_s: float) -> dict:
-    """A whole trial to files (U+F, default participant; after a warm-up trial in the same
-    process) against its physics floor: the same
-    ``mj_step`` calls on the same model from the same initial state with the trial's recorded
-    controls and hand wrench replayed, nothing else (the same contacts, hence the same cost
-    per step; sensors evaluated on the same steps as in the trial: the last physics step of
-    each control period). The replay reproduces the trial's final state, reported as a
-    check."""
+def _trial_against_physics(p, d: Path, k: int, max_time_s: float) -> dict:
     import copy
 
     from fourarm.sim import fastloop
     from fourarm.sim.trial import run_trial_to_dir
 
-    p = load_params(strategy="U+F")
     cap: dict = {}
 
     def record(loop):
@@ -159,35 +151,53 @@ def bench_trial(max_time_s: float) -> dict:
         cap["inputs"] = loop.fast_driver().record_inputs()
         cap["loop"] = loop
 
-    with tempfile.TemporaryDirectory() as d:
-        # warm-up as a study worker is after its first trial: imports, the IK solve of the
-        # rest pose, compiled code loaded
-        run_trial_to_dir(p, Path(d) / "warm", seed=0, max_time_s=0.5)
-        t0 = time.perf_counter()
-        r = run_trial_to_dir(p, Path(d) / "t", seed=0, max_time_s=max_time_s, on_loop=record)
-        trial_wall = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    r = run_trial_to_dir(p, d / f"t{k}", seed=0, max_time_s=max_time_s, on_loop=record)
+    trial_wall = time.perf_counter() - t0
     loop = cap["loop"]
     n_ticks = loop.log.n
-    sim_s = n_ticks * p.timing.control_dt_s
-    tw, d0 = loop.twin, cap["data0"]
+    tw, d0, drv = loop.twin, cap["data0"], loop.fast_driver()
     obj = tw.object_body if tw.has_object else -1
-    args = (tw.model._address, d0._address, d0.ctrl, d0.xfrc_applied, cap["inputs"])
-    warm = copy.copy(d0)
-    drv = loop.fast_driver()
     lazy = bool(drv.gi[fastloop.G_LAZY_SENSORS])
+    warm = copy.copy(d0)
     fastloop.replay_inputs(tw.model._address, warm._address, warm.ctrl, warm.xfrc_applied,
                            cap["inputs"], 1, obj, tw.substeps, lazy, drv.opt_flags)  # compile
     t0 = time.perf_counter()
-    fastloop.replay_inputs(*args, n_ticks, obj, tw.substeps, lazy, drv.opt_flags)
+    fastloop.replay_inputs(tw.model._address, d0._address, d0.ctrl, d0.xfrc_applied,
+                           cap["inputs"], n_ticks, obj, tw.substeps, lazy, drv.opt_flags)
     physics = time.perf_counter() - t0
-    replay_diff = float(np.max(np.abs(d0.qpos - tw.data.qpos)))
-    n_steps = n_ticks * tw.substeps
+    sim_s = n_ticks * p.timing.control_dt_s
     return {"trial_sim_s": sim_s, "trial_wall_s": trial_wall, "physics_wall_s": physics,
             "trial_over_physics_ratio": trial_wall / physics,
             "realtime_factor_1core": sim_s / trial_wall,
             "trial_loop_wall_s": r.wall_s, "loop_over_physics_ratio": r.wall_s / physics,
-            "mj_step_us": physics / n_steps * 1e6,
-            "physics_replay_max_abs_diff": replay_diff}
+            "mj_step_us": physics / (n_ticks * tw.substeps) * 1e6,
+            "physics_replay_max_abs_diff": float(np.max(np.abs(d0.qpos - tw.data.qpos)))}
+
+
+def bench_trial(max_time_s: float, repeats: int = 3) -> dict:
+    """A whole trial to files (U+F, default participant; after a warm-up trial in the same
+    process) against its physics floor: the same ``mj_step`` calls on the same model from
+    the same initial state with the trial's recorded controls and hand wrench replayed,
+    nothing else (the same contacts, hence the same cost per step; sensors evaluated on the
+    same steps as in the trial: the last physics step of each control period). The replay
+    reproduces the trial's final state (``physics_replay_max_abs_diff``, 0 when exact).
+    Trial and replay are measured ``repeats`` times back to back; the keys are those of the
+    run with the median ratio, ``trial_over_physics_ratio_runs`` lists every run."""
+    p = load_params(strategy="U+F")
+    with tempfile.TemporaryDirectory() as d:
+        from fourarm.sim.trial import run_trial_to_dir
+
+        # warm-up as a study worker is after its first trial: imports, the IK solve of the
+        # rest pose, compiled code loaded
+        run_trial_to_dir(p, Path(d) / "warm", seed=0, max_time_s=0.5)
+        runs = [_trial_against_physics(p, Path(d), k, max_time_s) for k in range(repeats)]
+    runs.sort(key=lambda r: r["trial_over_physics_ratio"])
+    out = dict(runs[len(runs) // 2])
+    out["trial_over_physics_ratio_runs"] = [r["trial_over_physics_ratio"] for r in runs]
+    out["loop_over_physics_ratio_runs"] = [r["loop_over_physics_ratio"] for r in runs]
+    out["physics_replay_max_abs_diff"] = max(r["physics_replay_max_abs_diff"] for r in runs)
+    return out
 
 
 def bench_study(n_participants: int, strategies: list[str], max_time_s: float) -> dict:
@@ -238,7 +248,7 @@ def run_bench(quick: bool = False, progress: bool = True) -> dict:
     _stage("the compiled closed-loop tick without physics", progress)
     res["compiled_tick_us_median"] = bench_compiled_tick(3.0 if quick else 20.0)
     _stage("a whole trial against bare physics", progress)
-    res.update(bench_trial(8.0 if quick else 300.0))
+    res.update(bench_trial(8.0 if quick else 300.0, repeats=1 if quick else 3))
     _stage("a short study on all cores", progress)
     if quick:
         res.update(bench_study(1, ["U+F", "C+F"], 3.0))
