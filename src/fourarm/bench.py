@@ -14,7 +14,6 @@ from __future__ import annotations
 import json
 import os
 import platform
-import resource
 import tempfile
 import time
 from pathlib import Path
@@ -201,23 +200,31 @@ def bench_trial(max_time_s: float, repeats: int = 3) -> dict:
 
 
 def bench_study(n_participants: int, strategies: list[str], max_time_s: float) -> dict:
-    """A short study on all cores. Trials per hour count the trials (run, written, collected);
-    the one-off analysis and report of the study are timed apart."""
-    from fourarm.study.runner import run_study
+    """A short study as a user runs it: ``fourarm study`` in a fresh process on all cores
+    (workers start cold: imports, compiled code loaded, IK). Trials per hour count the
+    trials phase (worker start-up included); the command's own start and the study's
+    analysis and report are ``study_outside_trials_wall_s``;
+    ``peak_rss_mb`` is the largest peak resident memory of a trial worker."""
+    import subprocess
+    import sys
 
     with tempfile.TemporaryDirectory() as d:
+        out = Path(d) / "s"
+        cmd = [sys.executable, "-m", "fourarm", "study", "--participants", str(n_participants),
+               "--strategies", ",".join(strategies), "--max-time-s", str(max_time_s),
+               "--out", str(out), "--quiet"]
         t0 = time.perf_counter()
-        s = run_study(Path(d) / "s", n_participants, strategies, seed=0, max_time_s=max_time_s,
-                      progress=False, analyse=True)
+        proc = subprocess.run(cmd, capture_output=True, text=True)
         wall = time.perf_counter() - t0
-        sim_s = 0.0
-        for m in (Path(d) / "s" / "trials").glob("*/metrics.json"):
-            sim_s += float(json.loads(m.read_text()).get("sim_time_s", 0.0))
-    rss_kb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+        if not (out / "run_summary.json").exists():
+            raise RuntimeError(f"bench: the study failed: {proc.stderr.strip()[-500:]}")
+        s = json.loads((out / "run_summary.json").read_text())
+        sim_s = sum(float(json.loads(m.read_text()).get("sim_time_s", 0.0))
+                    for m in (out / "trials").glob("*/metrics.json"))
     return {"study_trials": s["rows"], "study_trials_wall_s": s["wall_s"],
-            "study_wall_s": wall, "study_report_wall_s": wall - s["wall_s"],
+            "study_wall_s": wall, "study_outside_trials_wall_s": wall - s["wall_s"],
             "study_trials_per_hour": s["rows"] / s["wall_s"] * 3600.0,
-            "study_sim_s": sim_s, "peak_rss_mb": rss_kb / 1024.0,
+            "study_sim_s": sim_s, "peak_rss_mb": s["worker_peak_rss_mb"],
             "study_max_time_s": max_time_s}
 
 
@@ -272,7 +279,7 @@ def format_bench(r: dict) -> str:
             "compiled_tick_us_median", "trial_sim_s",
             "trial_wall_s", "trial_loop_wall_s", "physics_wall_s", "trial_over_physics_ratio",
             "loop_over_physics_ratio", "realtime_factor_1core", "mj_step_us", "study_trials",
-            "study_trials_wall_s", "study_report_wall_s", "study_sim_s",
+            "study_trials_wall_s", "study_outside_trials_wall_s", "study_sim_s",
             "study_trials_per_hour", "peak_rss_mb"]
     for k in keys:
         lines.append(f"{k:<32} {r[k]:11.2f}")

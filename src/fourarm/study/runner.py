@@ -37,8 +37,18 @@ def trial_complete(trial_dir: Path) -> bool:
     return (trial_dir / "metrics.json").exists() and not (trial_dir / "failed.json").exists()
 
 
+def _peak_rss_mb() -> float:
+    """This process's peak resident memory so far (MB)."""
+    import resource
+    import sys
+
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # KB on Linux, bytes on macOS
+    return peak / (1024.0 * 1024.0) if sys.platform == "darwin" else peak / 1024.0
+
+
 def run_one(spec_dict: dict, out_dir: str, max_time_s: float, population: dict) -> dict:
-    """Worker: one trial into its folder (atomic). Returns a small status dict."""
+    """Worker: one trial into its folder (atomic). Returns a small status dict (with the
+    worker's peak resident memory so far)."""
     from fourarm.operator.population import draw_population
     from fourarm.params import load_params
     from fourarm.sim.trial import run_trial_to_dir
@@ -55,14 +65,16 @@ def run_one(spec_dict: dict, out_dir: str, max_time_s: float, population: dict) 
         (tmp / "spec.json").write_text(json.dumps(asdict(spec)) + "\n")
         shutil.rmtree(final, ignore_errors=True)
         os.replace(tmp, final)
-        return {"key": spec.key, "status": "ok", "wall_s": r.wall_s}
+        return {"key": spec.key, "status": "ok", "wall_s": r.wall_s,
+                "peak_rss_mb": _peak_rss_mb()}
     except Exception as exc:  # noqa: BLE001 - a crashed trial is data, not the end of a study
         shutil.rmtree(tmp, ignore_errors=True)
         final.mkdir(parents=True, exist_ok=True)
         (final / "failed.json").write_text(json.dumps({
             "key": spec.key, "error": f"{type(exc).__name__}: {exc}",
             "traceback": traceback.format_exc()}, indent=2) + "\n")
-        return {"key": spec.key, "status": "failed", "error": str(exc)}
+        return {"key": spec.key, "status": "failed", "error": str(exc),
+                "peak_rss_mb": _peak_rss_mb()}
 
 
 def run_study(out: Path, n_participants: int = 12, strategies: list[str] | None = None,
@@ -103,13 +115,15 @@ def run_study(out: Path, n_participants: int = 12, strategies: list[str] | None 
     bar = progress_bar("trials")
     done = len(specs) - len(todo)
     failed = 0
+    worker_rss = 0.0
     if progress:
         bar(done, len(specs), f"{done}/{len(specs)} failed {failed}")
     args = [(asdict(s), str(out), max_time_s, population) for s in todo]
     if ray_address is not None:
         def tick(r):
-            nonlocal done, failed
+            nonlocal done, failed, worker_rss
             failed += r["status"] != "ok"
+            worker_rss = max(worker_rss, r.get("peak_rss_mb", 0.0))
             done += 1
             if progress:
                 bar(done, len(specs), f"{done}/{len(specs)} failed {failed}")
@@ -123,12 +137,16 @@ def run_study(out: Path, n_participants: int = 12, strategies: list[str] | None 
             for f in as_completed(futures):
                 r = f.result()
                 failed += r["status"] != "ok"
+                worker_rss = max(worker_rss, r.get("peak_rss_mb", 0.0))
                 done += 1
                 if progress:
                     bar(done, len(specs), f"{done}/{len(specs)} failed {failed}")
     rows = collect_metrics(out, specs)
-    summary = {"trials": len(specs), "failed": failed, "rows": len(rows),
-               "wall_s": time.monotonic() - t0}
+    summary = {"trials": len(specs), "run": len(todo), "failed": failed, "rows": len(rows),
+               "wall_s": time.monotonic() - t0, "worker_peak_rss_mb": worker_rss,
+               "workers": workers or (None if ray_address else os.cpu_count())}
+    # how the last run went (not part of the study's results: wall times vary)
+    (out / "run_summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     if analyse:
         from fourarm.study.report import build_report
 
