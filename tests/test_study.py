@@ -1,6 +1,7 @@
 """Studies: statistics against references, resume after SIGKILL, Ray equals the local pool,
 and the report in a real headless browser."""
 
+import json
 import os
 import shutil
 import signal
@@ -175,6 +176,10 @@ def test_ray_backend_equals_local_pool(tmp_path):
     assert a["rows"] == b["rows"] == 4
     assert (tmp_path / "local" / "metrics.csv").read_text() == \
         (tmp_path / "ray" / "metrics.csv").read_text()
+    for d in ("local", "ray"):  # how the run went: both back-ends report their workers' memory
+        run = json.loads((tmp_path / d / "run_summary.json").read_text())
+        assert run["rows"] == 4 and run["failed"] == 0
+        assert 50.0 < run["worker_peak_rss_mb"] < 4000.0
 
 
 @pytest.mark.skipif(shutil.which("chromium") is None, reason="Debian's chromium not installed")
