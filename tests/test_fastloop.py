@@ -156,3 +156,16 @@ def test_disable_flags_view_is_the_models_field():
     loop.advance(5)
     assert loop.fast_driver().gi[fastloop.G_LAZY_SENSORS] == 1
     assert int(m.opt.disableflags) == 0  # restored after every control period
+
+
+def test_without_the_c_library_advance_falls_back_to_the_reference(monkeypatch):
+    """Where libmujoco cannot be linked, trials still run (through ClosedLoop.tick) and give
+    the compiled path's log."""
+    p = load_params(strategy="U+F")
+    fast = ClosedLoop(p, VirtualParticipant(ParticipantParams(), p, 1), seed=3, max_time_s=0.5)
+    fast.advance(10**9)
+    monkeypatch.setattr(fastloop, "AVAILABLE", False)
+    slow = ClosedLoop(p, VirtualParticipant(ParticipantParams(), p, 1), seed=3, max_time_s=0.5)
+    assert slow.advance(7) == 7 and slow._fast is None
+    slow.advance(10**9)
+    _assert_same_log(slow, fast)
