@@ -305,85 +305,82 @@ def run_ticks(n, begin, mp, dp, qpos, qvel, ctrl, site_xpos, site_xmat, sensorda
     ``ft_noise`` (n + 1, 2, 3) hold the standard normals of the ticks in this call. Where
     ``inputs`` has rows, each tick's ``ctrl`` and the object's applied wrench are recorded
     there (row = log row): replaying them with bare ``mj_step`` is the trial's physics floor."""
-    if begin:
-        _first_half(mp, dp, qpos, qvel, ctrl, site_xpos, site_xmat, sensordata, gi, fst, ist,
-                    arm_i, arm_f, bias_est, filt, null_t, xaxis, xanchor, jac, plat_i, plat_f,
-                    cst, vec, zod_fixed, k_m, d_m, haptic, effort, Yp_u, Yp_c, YF_u, YF_c, Om,
-                    win, e, x0d, off, fetched, ft_noise[0], x, v, q, w, F, xi, xid, jq,
-                    vd, wd, f, t, taud, taum, fn, fd, mu, attr, zod, whtel, misc)
     foot = np.empty((2, 5))
     obj = gi[G_OBJECT]
-    for k in range(n):
-        if use_legs:
-            legs_tick(xi, xid, xi_eq, lscal, lvec, act, m_a, m_f, m_r, f_rate, r_rate,
-                      leg_noise[k], foot, leg_acc)
-        else:
+    # k = -1: the current tick's first half only (with ``begin``); then, per tick, its
+    # second half (feet, log row, physics, scale) and the next tick's first half
+    for k in range(-1 if begin else 0, n):
+        if k >= 0:
+            if use_legs:
+                legs_tick(xi, xid, xi_eq, lscal, lvec, act, m_a, m_f, m_r, f_rate, r_rate,
+                          leg_noise[k], foot, leg_acc)
+            else:
+                for i in range(2):
+                    for r in range(5):
+                        foot[i, r] = foot_given[i, r]
             for i in range(2):
                 for r in range(5):
-                    foot[i, r] = foot_given[i, r]
-        for i in range(2):
-            for r in range(5):
-                if not math.isfinite(foot[i, r]):
-                    foot[i, r] = 0.0
-                ctrl[plat_i[i, 15 + r]] = foot[i, r]
-        if gi[G_HANDS] == 1 and obj >= 0:  # DigitalTwin.apply_object_wrench, NaN -> 0
-            for r in range(6):
-                xfrc[obj, r] = hand[r] if math.isfinite(hand[r]) else 0.0
-        row_n = ist[I_LOG_N]
-        if row_n < log.shape[0]:
-            row = log[row_n]
-            row[0] = fst[F_TIME] - fst[F_T0]
-            row[1] = ist[I_GRASPED]
-            m = ist[I_MODE]
-            row[2] = 1.0 if (m == 1 or m == 2) else 0.0
-            row[3] = ist[I_VALID]
-            if obj >= 0:
-                for r in range(3):
-                    row[4 + r] = xpos[obj, r]
-                for r in range(4):
-                    row[7 + r] = xquat[obj, r]
-            row[11] = fst[F_SCALE]
-            row[12] = screws_done
-            for r in range(6):
-                row[13 + r] = hand[r]
-            c = 19
-            for i in range(2):
-                row[c] = fn[i]
-                row[c + 1] = fd[i]
-                c += 2
-                for r in range(3):
-                    row[c + r] = x[i, r]
-                    row[c + 3 + r] = attr[i, r]
-                    row[c + 6 + r] = vd[i, r]
-                    row[c + 12 + r] = v[i, r]
-                qw, qx, qy, qz = q[i, 0], q[i, 1], q[i, 2], q[i, 3]
-                row[c + 9] = 2 * (qx * qz + qw * qy)
-                row[c + 10] = 2 * (qy * qz - qw * qx)
-                row[c + 11] = 1 - 2 * (qx ** 2 + qy ** 2)
-                c += 15
-                for r in range(7):
-                    row[c + r] = jq[i, r]
-                c += 7
-                for r in range(5):
-                    row[c + r] = xi[i, r]
-                    row[c + 5 + r] = taud[i, r]
-                    row[c + 10 + r] = taum[i, r]
-                    row[c + 15 + r] = foot[i, r]
-                c += 20
-            log_mode[row_n] = ist[I_MODE]
-            ist[I_LOG_N] = row_n + 1
-            if row_n < inputs.shape[0]:
-                nu = ctrl.shape[0]
-                for r in range(nu):
-                    inputs[row_n, r] = ctrl[r]
+                    if not math.isfinite(foot[i, r]):
+                        foot[i, r] = 0.0
+                    ctrl[plat_i[i, 15 + r]] = foot[i, r]
+            if gi[G_HANDS] == 1 and obj >= 0:  # DigitalTwin.apply_object_wrench, NaN -> 0
+                for r in range(6):
+                    xfrc[obj, r] = hand[r] if math.isfinite(hand[r]) else 0.0
+            row_n = ist[I_LOG_N]
+            if row_n < log.shape[0]:
+                row = log[row_n]
+                row[0] = fst[F_TIME] - fst[F_T0]
+                row[1] = ist[I_GRASPED]
+                m = ist[I_MODE]
+                row[2] = 1.0 if (m == 1 or m == 2) else 0.0
+                row[3] = ist[I_VALID]
                 if obj >= 0:
-                    for r in range(6):
-                        inputs[row_n, nu + r] = xfrc[obj, r]
-        _physics(mp, dp, gi[G_SUBSTEPS], gi[G_LAZY_SENSORS] == 1, opt_flags)
-        for _ in range(gi[G_SUBSTEPS]):
-            fst[F_TIME] += fst[F_PHYS_DT]  # what mj_step does to d.time
-        raw = sensordata[gi[G_SCALE]] / GRAVITY_M_S2
-        fst[F_SCALE] += fst[F_SCALE_A] * (raw - fst[F_SCALE])
+                    for r in range(3):
+                        row[4 + r] = xpos[obj, r]
+                    for r in range(4):
+                        row[7 + r] = xquat[obj, r]
+                row[11] = fst[F_SCALE]
+                row[12] = screws_done
+                for r in range(6):
+                    row[13 + r] = hand[r]
+                c = 19
+                for i in range(2):
+                    row[c] = fn[i]
+                    row[c + 1] = fd[i]
+                    c += 2
+                    for r in range(3):
+                        row[c + r] = x[i, r]
+                        row[c + 3 + r] = attr[i, r]
+                        row[c + 6 + r] = vd[i, r]
+                        row[c + 12 + r] = v[i, r]
+                    qw, qx, qy, qz = q[i, 0], q[i, 1], q[i, 2], q[i, 3]
+                    row[c + 9] = 2 * (qx * qz + qw * qy)
+                    row[c + 10] = 2 * (qy * qz - qw * qx)
+                    row[c + 11] = 1 - 2 * (qx ** 2 + qy ** 2)
+                    c += 15
+                    for r in range(7):
+                        row[c + r] = jq[i, r]
+                    c += 7
+                    for r in range(5):
+                        row[c + r] = xi[i, r]
+                        row[c + 5 + r] = taud[i, r]
+                        row[c + 10 + r] = taum[i, r]
+                        row[c + 15 + r] = foot[i, r]
+                    c += 20
+                log_mode[row_n] = ist[I_MODE]
+                ist[I_LOG_N] = row_n + 1
+                if row_n < inputs.shape[0]:
+                    nu = ctrl.shape[0]
+                    for r in range(nu):
+                        inputs[row_n, r] = ctrl[r]
+                    if obj >= 0:
+                        for r in range(6):
+                            inputs[row_n, nu + r] = xfrc[obj, r]
+            _physics(mp, dp, gi[G_SUBSTEPS], gi[G_LAZY_SENSORS] == 1, opt_flags)
+            for _ in range(gi[G_SUBSTEPS]):
+                fst[F_TIME] += fst[F_PHYS_DT]  # what mj_step does to d.time
+            raw = sensordata[gi[G_SCALE]] / GRAVITY_M_S2
+            fst[F_SCALE] += fst[F_SCALE_A] * (raw - fst[F_SCALE])
         _first_half(mp, dp, qpos, qvel, ctrl, site_xpos, site_xmat, sensordata, gi, fst, ist,
                     arm_i, arm_f, bias_est, filt, null_t, xaxis, xanchor, jac, plat_i, plat_f,
                     cst, vec, zod_fixed, k_m, d_m, haptic, effort, Yp_u, Yp_c, YF_u, YF_c, Om,
