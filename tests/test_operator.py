@@ -40,8 +40,8 @@ def test_delay_line_delays():
 
 def test_signal_dependent_noise_grows_with_the_command():
     rng = np.random.default_rng(0)
-    small = signal_dependent_noise(np.full(20000, 1.0), 0.05, rng) - 1.0
-    big = signal_dependent_noise(np.full(20000, 10.0), 0.05, rng) - 10.0
+    small = signal_dependent_noise(np.full(20000, 1.0), 0.05, rng.standard_normal(20000)) - 1.0
+    big = signal_dependent_noise(np.full(20000, 10.0), 0.05, rng.standard_normal(20000)) - 10.0
     assert small.std() == pytest.approx(0.05, rel=0.05)
     assert big.std() == pytest.approx(0.5, rel=0.05)
 

@@ -39,11 +39,15 @@ def fitts_time(amplitude: float, width: float, a_s: float, b_s_per_bit: float) -
     return a_s + b_s_per_bit * math.log2(abs(amplitude) / width + 1.0)
 
 
-def signal_dependent_noise(u: np.ndarray, k: float, rng: np.random.Generator,
-                           floor: np.ndarray | float = 0.0) -> np.ndarray:
-    """u (1 + k xi) plus a small constant-variance floor (N, N·m)."""
+def signal_dependent_noise(u: np.ndarray, k: float, xi: np.ndarray,
+                           floor: np.ndarray | float = 0.0,
+                           xi_floor: np.ndarray | None = None) -> np.ndarray:
+    """u (1 + k xi) plus a small constant-variance floor ``floor * xi_floor`` (N, N·m);
+    ``xi``, ``xi_floor`` are standard normal draws of u's shape (drawn by the caller, so that
+    a compiled copy can use the same stream)."""
     u = np.asarray(u, dtype=float)
-    return u * (1.0 + k * rng.standard_normal(u.shape)) + floor * rng.standard_normal(u.shape)
+    out = u * (1.0 + k * xi)
+    return out if xi_floor is None else out + floor * xi_floor
 
 
 class DelayLine:

@@ -34,6 +34,7 @@ from fourarm.operator.motor import (
     FatigueBank,
     fitts_time,
     minimum_jerk,
+    signal_dependent_noise,
 )
 from fourarm.operator.population import ParticipantParams
 from fourarm.params.geometry import SCALE_HALF_M, SCREW_ANGLES_DEG
@@ -575,9 +576,8 @@ class VirtualParticipant:
                                         xi[i][4])
             cap = self.mvc * self.fatigue.capacity[i]
             tau = np.clip(tau, -cap, cap)
-            # signal-dependent noise (Harris & Wolpert 1998) plus a constant floor
-            tau = tau * (1.0 + self.pp.motor_noise_k * noise[i, 0]) + \
-                self.noise_floor * noise[i, 1]
+            tau = signal_dependent_noise(tau, self.pp.motor_noise_k, noise[i, 0],
+                                         self.noise_floor, noise[i, 1])
             self.activation[i] = np.minimum(np.abs(tau) / self.mvc, 1.0)
             out[i] = tau
         self.fatigue.step(self.activation, self.dt_legs)
