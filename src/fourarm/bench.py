@@ -1,12 +1,16 @@
 """``fourarm bench``: the speed that matters, as ratios within one run.
 
-- tick: one strategy step for both arms and both platforms, per strategy, over observations
-  recorded from a closed-loop trial (in-process, after warm-up);
-- participant: one step of the virtual participant over recorded percepts;
-- trial: a whole trial with everything on (strategy, participant, monitor, logging, files) vs
-  the same number of bare ``mj_step`` calls on the same model with frozen controls;
-- study: a short study on all cores (trials per hour, peak RSS of a worker).
-Nothing here asserts a time; the test suite only checks that ``--quick`` works.
+- tick: one strategy step (``SharedControl.step``) for both arms and both platforms, per
+  strategy, over observations recorded from a closed-loop trial (in-process, after warm-up);
+- participant: one step of the virtual participant per control tick (planning layer once per
+  period plus the compiled legs), over recorded percepts; the compiled closed-loop tick
+  without physics;
+- trial: a whole trial with everything on (strategy, participant, monitor, logging, files)
+  against its physics floor, the same ``mj_step`` calls replaying the trial's recorded inputs;
+- study: ``fourarm study`` as a user runs it, on all cores (trials per hour, peak RSS of a
+  worker).
+Definitions in ``docs/performance.md``. Nothing here asserts a time; the test suite only
+checks that ``--quick`` works.
 """
 
 from __future__ import annotations
