@@ -6,7 +6,9 @@ UV := $(shell command -v uv 2>/dev/null || echo "$(PYTHON) -m uv")
 
 setup:
 	@$(UV) --version >/dev/null 2>&1 || $(PYTHON) -m pip install --quiet uv
-	@$(UV) sync --locked --quiet
+	@# --compile-bytecode: precompiled packages start processes seconds faster where Python
+	@# cannot write .pyc files itself (PYTHONDONTWRITEBYTECODE, read-only installs)
+	@$(UV) sync --locked --quiet --compile-bytecode
 
 demo: setup
 	$(UV) run --locked fourarm demo
