@@ -19,6 +19,7 @@ from __future__ import annotations
 import glob
 import math
 import os
+import weakref
 
 import mujoco
 import numpy as np
@@ -426,7 +427,7 @@ class FastDriver:
     def __init__(self, loop):
         from fourarm.sim.twin import SCALE_DISPLAY_TAU_S
 
-        self.loop = loop
+        self.loop = weakref.proxy(loop)  # the loop owns the driver; no reference cycle
         tw = loop.twin
         m, d = tw.model, tw.data
         sc, st = loop.strategy, loop.state

@@ -8,6 +8,8 @@ forces and torques of the foot on the platform joints.
 
 from __future__ import annotations
 
+import weakref
+
 import mujoco
 import numpy as np
 
@@ -41,7 +43,7 @@ class SimArm:
 
     def __init__(self, twin: DigitalTwin, side: str):
         m = twin.model
-        self.twin = twin
+        self.twin = weakref.proxy(twin)  # no reference cycle: the twin frees with its owner
         self.side = side
         self.joint_ids = [m.joint(f"j{k + 1}_{side}").id for k in range(7)]
         self.qadr = np.array([m.jnt_qposadr[j] for j in self.joint_ids])
@@ -154,7 +156,7 @@ class SimPlatform:
 
     def __init__(self, twin: DigitalTwin, side: str):
         m = twin.model
-        self.twin = twin
+        self.twin = weakref.proxy(twin)  # no reference cycle: the twin frees with its owner
         self.side = side
         chain_joints = [m.joint(f"pf_{jn}_{side}").id for jn in PLATFORM_JOINTS]
         chain_q = np.array([m.jnt_qposadr[j] for j in chain_joints])
