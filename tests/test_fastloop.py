@@ -169,3 +169,23 @@ def test_without_the_c_library_advance_falls_back_to_the_reference(monkeypatch):
     assert slow.advance(7) == 7 and slow._fast is None
     slow.advance(10**9)
     _assert_same_log(slow, fast)
+
+
+def test_a_finished_loop_is_freed_without_the_cycle_collector():
+    """No reference cycles (loop <-> driver, twin <-> ports): a study worker's trials free
+    their model, data and log as soon as they end."""
+    import gc
+    import weakref
+
+    p = load_params(strategy="U+F")
+    warm = ClosedLoop(p, ScriptedOperator(p), max_time_s=0.1)
+    warm.advance(5)
+    gc.disable()
+    try:
+        loop = ClosedLoop(p, ScriptedOperator(p), max_time_s=0.1)
+        loop.advance(5)
+        refs = (weakref.ref(loop), weakref.ref(loop.twin), weakref.ref(loop.fast_driver()))
+        del loop
+        assert [r() for r in refs] == [None, None, None]
+    finally:
+        gc.enable()
