@@ -185,8 +185,9 @@ def bench_trial(max_time_s: float, repeats: int = 3) -> dict:
     nothing else (the same contacts, hence the same cost per step; sensors evaluated on the
     same steps as in the trial: the last physics step of each control period). The replay
     reproduces the trial's final state (``physics_replay_max_abs_diff``, 0 when exact).
-    Trial and replay are measured ``repeats`` times back to back; the keys are those of the
-    run with the median ratio, ``trial_over_physics_ratio_runs`` lists every run."""
+    Trial and replay are measured ``repeats`` times back to back (5 in the full run); the keys
+    are those of the run with the median ratio, ``trial_over_physics_ratio_runs`` lists every
+    run."""
     p = load_params(strategy="U+F")
     with tempfile.TemporaryDirectory() as d:
         from fourarm.sim.trial import run_trial_to_dir
@@ -259,7 +260,7 @@ def run_bench(quick: bool = False, progress: bool = True) -> dict:
     _stage("the compiled closed-loop tick without physics", progress)
     res["compiled_tick_us_median"] = bench_compiled_tick(3.0 if quick else 20.0)
     _stage("a whole trial against bare physics", progress)
-    res.update(bench_trial(8.0 if quick else 300.0, repeats=1 if quick else 3))
+    res.update(bench_trial(8.0 if quick else 300.0, repeats=1 if quick else 5))
     _stage("a short study on all cores", progress)
     if quick:
         res.update(bench_study(1, ["U+F", "C+F"], 3.0))
