@@ -185,9 +185,9 @@ def bench_trial(max_time_s: float, repeats: int = 3) -> dict:
     nothing else (the same contacts, hence the same cost per step; sensors evaluated on the
     same steps as in the trial: the last physics step of each control period). The replay
     reproduces the trial's final state (``physics_replay_max_abs_diff``, 0 when exact).
-    Trial and replay are measured ``repeats`` times back to back (5 in the full run); the keys
-    are those of the run with the median ratio, ``trial_over_physics_ratio_runs`` lists every
-    run."""
+    Trial and replay are measured ``repeats`` times back to back (5 in the full run); walls
+    and ratios use the fastest of each (the minimum: the usual estimate of a cost under
+    interference from other load, as ``timeit`` does), ``*_runs`` list every pair's ratio."""
     p = load_params(strategy="U+F")
     with tempfile.TemporaryDirectory() as d:
         from fourarm.sim.trial import run_trial_to_dir
@@ -196,12 +196,18 @@ def bench_trial(max_time_s: float, repeats: int = 3) -> dict:
         # rest pose, compiled code loaded
         run_trial_to_dir(p, Path(d) / "warm", seed=0, max_time_s=0.5)
         runs = [_trial_against_physics(p, Path(d), k, max_time_s) for k in range(repeats)]
-    runs.sort(key=lambda r: r["trial_over_physics_ratio"])
-    out = dict(runs[len(runs) // 2])
-    out["trial_over_physics_ratio_runs"] = [r["trial_over_physics_ratio"] for r in runs]
-    out["loop_over_physics_ratio_runs"] = [r["loop_over_physics_ratio"] for r in runs]
-    out["physics_replay_max_abs_diff"] = max(r["physics_replay_max_abs_diff"] for r in runs)
-    return out
+    trial = min(r["trial_wall_s"] for r in runs)
+    loop = min(r["trial_loop_wall_s"] for r in runs)
+    physics = min(r["physics_wall_s"] for r in runs)
+    sim_s = runs[0]["trial_sim_s"]
+    return {"trial_sim_s": sim_s, "trial_wall_s": trial, "trial_loop_wall_s": loop,
+            "physics_wall_s": physics, "trial_over_physics_ratio": trial / physics,
+            "loop_over_physics_ratio": loop / physics, "realtime_factor_1core": sim_s / trial,
+            "mj_step_us": min(r["mj_step_us"] for r in runs),
+            "physics_replay_max_abs_diff": max(r["physics_replay_max_abs_diff"] for r in runs),
+            "trial_over_physics_ratio_runs": [r["trial_over_physics_ratio"] for r in runs],
+            "loop_over_physics_ratio_runs": [r["loop_over_physics_ratio"] for r in runs],
+            "trial_repeats": len(runs)}
 
 
 def bench_study(n_participants: int, strategies: list[str], max_time_s: float) -> dict:
