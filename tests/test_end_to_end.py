@@ -101,3 +101,27 @@ def test_min_max_envelope_keeps_every_extreme():
         assert e[2 * k] == seg.min() and e[2 * k + 1] == seg.max()
     t2, out2 = min_max_envelope(t[:100], {"y": y[:100]}, bins=1000)
     assert np.array_equal(t2, t[:100]) and np.array_equal(out2["y"], y[:100])
+
+
+def test_trial_files_do_not_import_pandas(tmp_path):
+    """A trial worker writes its files without pandas (pyarrow would import it: ~50 MB of
+    memory and ~0.4 s per process), and the parquet keeps its column types."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys; from pathlib import Path\n"
+        "from fourarm.params import load_params\n"
+        "from fourarm.sim.trial import run_trial_to_dir\n"
+        f"run_trial_to_dir(load_params(strategy='U+F'), Path({str(tmp_path)!r}) / 't', "
+        "max_time_s=0.5)\n"
+        "print('pandas' in sys.modules)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.strip().splitlines()[-1]
+    assert out == "False"
+    schema = pq.read_schema(tmp_path / "t" / "trial.parquet")
+    assert str(schema.field("t_s").type) == "double"
+    assert str(schema.field("grasped").type) == "bool"
+    assert str(schema.field("mode").type) == "string"
+    assert str(schema.field("subtask").type) == "int64"
+    assert str(schema.field("force_meas_left_n").type) == "float"

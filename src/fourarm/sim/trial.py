@@ -102,19 +102,41 @@ def _atomic_write(path: Path, write) -> None:
 PARQUET_ROW_GROUP = 16384  # rows per row group: written one at a time (bounded memory)
 
 
+def _arrow_column(name: str, v: np.ndarray):
+    """One log column as an Arrow array built from its buffers: ``pa.array`` would import
+    pandas (~0.4 s and ~50 MB in every trial worker). ``t_s`` and integer columns keep their
+    type, booleans stay booleans, strings stay strings, other signals become float32 (1e-7
+    relative precision: sub-micrometre on positions)."""
+    import pyarrow as pa
+
+    n = len(v)
+    if name == "mode" or v.dtype.kind in "OU":
+        names, index = np.unique(np.asarray(v, dtype=str), return_inverse=True)
+        encoded = [x.encode() for x in names]
+        offsets = np.zeros(n + 1, dtype=np.int32)
+        np.cumsum(np.array([len(e) for e in encoded], dtype=np.int32)[index], out=offsets[1:])
+        data = b"".join(encoded[i] for i in index)
+        return pa.Array.from_buffers(pa.string(), n, [None, pa.py_buffer(offsets),
+                                                       pa.py_buffer(data)])
+    if v.dtype.kind == "b":
+        bits = np.packbits(np.ascontiguousarray(v, dtype=bool), bitorder="little")
+        return pa.Array.from_buffers(pa.bool_(), n, [None, pa.py_buffer(bits)])
+    if v.dtype.kind in "iu":
+        arr = np.ascontiguousarray(v, dtype=np.int64)
+        return pa.Array.from_buffers(pa.int64(), n, [None, pa.py_buffer(arr)])
+    if name == "t_s":
+        arr = np.ascontiguousarray(v, dtype=np.float64)
+        return pa.Array.from_buffers(pa.float64(), n, [None, pa.py_buffer(arr)])
+    arr = np.ascontiguousarray(v, dtype=np.float32)
+    return pa.Array.from_buffers(pa.float32(), n, [None, pa.py_buffer(arr)])
+
+
 def _arrow_chunk(log: dict, lo: int, hi: int):
     import pyarrow as pa
 
-    cols = {}
-    for k, v in log.items():
-        v = v[lo:hi]
-        if k == "mode":
-            cols[k] = pa.array(list(v), type=pa.string())
-        elif k == "t_s" or np.asarray(v).dtype.kind in "bi":
-            cols[k] = pa.array(np.ascontiguousarray(v))
-        else:  # float32 keeps 1e-7 relative precision (sub-micrometre on positions)
-            cols[k] = pa.array(np.asarray(v, dtype=np.float32))
-    return pa.table(cols)
+    names = list(log)
+    return pa.Table.from_arrays([_arrow_column(k, np.asarray(log[k][lo:hi])) for k in names],
+                                names=names)
 
 
 def write_parquet(result: TrialResult, path: Path) -> None:
