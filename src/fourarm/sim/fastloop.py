@@ -25,6 +25,8 @@ import mujoco
 import numpy as np
 from numba import njit, types
 
+from fourarm.sim.loop import Percept
+from fourarm.sim.twin import SCALE_DISPLAY_TAU_S
 from fourarm.strategies import kernel as _k
 
 GRAVITY_M_S2 = 9.81
@@ -425,8 +427,6 @@ class FastDriver:
     """
 
     def __init__(self, loop):
-        from fourarm.sim.twin import SCALE_DISPLAY_TAU_S
-
         self.loop = weakref.proxy(loop)  # the loop owns the driver; no reference cycle
         tw = loop.twin
         m, d = tw.model, tw.data
@@ -522,8 +522,6 @@ class FastDriver:
 
     def percept(self):
         """What the operator perceives now (``ClosedLoop.percept`` of the reference path)."""
-        from fourarm.sim.loop import Percept
-
         b = self.pbuf.copy()  # written by the kernel at the end of each call; views below
         return Percept(float(b[P_T]), b[P_PALMS:P_OBJ].reshape(2, 3), b[P_OBJ:P_QUAT],
                        b[P_QUAT:P_SCALE], float(b[P_SCALE]), b[P_XI:P_XID].reshape(2, 5),
