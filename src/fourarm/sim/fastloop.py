@@ -25,6 +25,8 @@ import mujoco
 import numpy as np
 from numba import njit, types
 
+from fourarm.operator import fastplan as _fp
+from fourarm.operator.participant import VirtualParticipant
 from fourarm.sim.loop import Percept
 from fourarm.sim.twin import SCALE_DISPLAY_TAU_S
 from fourarm.strategies import kernel as _k
@@ -393,6 +395,38 @@ def run_ticks(n, begin, mp, dp, qpos, qvel, ctrl, site_xpos, site_xmat, sensorda
     return n
 
 
+@njit(cache=True)
+def run_planned(limit, every, head, mid, legs_mid, leg_acc, tail, inputs, s, rng, leg_rng,
+                twin_rng, noise_std, ft, dummy25):
+    """Up to ``limit`` ticks of :func:`run_ticks` with the virtual participant's planning
+    layer compiled (:func:`fourarm.operator.fastplan.plan` on the state ``s``) every
+    ``every`` ticks: ``FastDriver.advance``'s loop without Python in between. Stops after one
+    tick once the participant is done. F/T noise is drawn from ``twin_rng`` per tick as
+    ``FastDriver._ft_block`` does (into ``ft``, at least ``every`` + 1 rows). Returns the
+    number of ticks run."""
+    iv = s.iv
+    pbuf = tail[4]
+    ran = 0
+    while ran < limit:
+        k = iv[_fp.I_TICK] % every
+        if k == 0:
+            _fp.plan(s, pbuf, rng, leg_rng)
+        n = 1 if iv[_fp.I_DONE] == 1 else min(every - k, limit - ran)
+        if noise_std > 0:
+            for a in range(n):
+                for i in range(2):
+                    for r in range(3):
+                        ft[1 + a, i, r] = twin_rng.standard_normal()
+        run_ticks(n, False, *head, ft, *mid, True, dummy25, s.xi_eq, *legs_mid,
+                  s.leg_noise[k:k + n], leg_acc, float(iv[_fp.I_SCREWS_DONE]), s.hand, *tail,
+                  inputs)
+        iv[_fp.I_TICK] += n
+        ran += n
+        if iv[_fp.I_DONE] == 1:
+            break
+    return ran
+
+
 # layout of the percept buffer (``pbuf``): what the operator perceives after a call
 P_PALMS, P_OBJ, P_QUAT, P_SCALE, P_XI, P_XID, P_TAU, P_T, P_MODE, N_P = (
     0, 6, 9, 13, 14, 24, 34, 44, 45, 46)
@@ -493,6 +527,13 @@ class FastDriver:
                     z(2), z(2), z((2, 3)), z((2, 3)), z(2), z(3))
         op = loop.operator
         self.planner = all(hasattr(op, a) for a in ("plan", "plan_every", "legs_constants"))
+        # the participant's own planning layer (not a replaced ``plan``) runs compiled
+        # (``fourarm.operator.fastplan``) unless the loop asks for the Python one
+        self.compiled_planner = (
+            self.planner and getattr(loop, "compiled_planner", True) and tw.has_object
+            and isinstance(op, VirtualParticipant) and type(op).plan is VirtualParticipant.plan
+            and "plan" not in vars(op))
+        self.plan_state = None
         if self.planner:
             self.lscal, self.lvec = op.legs_constants()
         else:
@@ -584,7 +625,9 @@ class FastDriver:
         hand = self.hand
         limit = min(max_ticks, ticks_left)
         done = 0
-        if self.planner:
+        if self.compiled_planner:
+            done = self._advance_compiled(limit)
+        elif self.planner:
             every = op.plan_every
             fat = op.fatigue
             legs_mid = (self.lscal, self.lvec, op.activation, fat.m_a, fat.m_f, fat.m_r,
@@ -624,6 +667,23 @@ class FastDriver:
                     break
         self.sync()
         return done
+
+    def _advance_compiled(self, limit: int) -> int:
+        """``advance`` with the planning layer compiled (:func:`run_planned`)."""
+        loop, op = self.loop, self.loop.operator
+        every = op.plan_every
+        if self.plan_state is None:
+            self.plan_state = _fp.pack(op, self.hand, loop.n_ticks // every + 2)
+            self._ft_planned = np.zeros((every + 1, 2, 3))
+        fat = op.fatigue
+        legs_mid = (self.lscal, self.lvec, op.activation, fat.m_a, fat.m_f, fat.m_r, fat.f,
+                    fat.r)
+        ran = run_planned(limit, every, self._head, self._mid, legs_mid, op.leg_acc,
+                          self._tail, self.inputs, self.plan_state, op.rng, op.leg_rng,
+                          loop.twin.rng, self.noise_std, self._ft_planned, self._dummy25)
+        _fp.unpack(self.plan_state, op)
+        loop.hand = (self.hand[:3].copy(), self.hand[3:].copy())
+        return int(ran)
 
 
 @njit(cache=True)

@@ -114,6 +114,9 @@ class ClosedLoop:
         self.tick_count = 0
         self.hand = (np.zeros(3), np.zeros(3))
         self._fast = None
+        # the virtual participant's planning layer compiled in advance() (False: its Python
+        # ``plan``, the readable reference; both give the same trial, tested)
+        self.compiled_planner = True
 
     # ------------------------------------------------------------------
 
