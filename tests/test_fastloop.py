@@ -189,3 +189,25 @@ def test_a_finished_loop_is_freed_without_the_cycle_collector():
         assert [r() for r in refs] == [None, None, None]
     finally:
         gc.enable()
+
+
+def test_cached_kernels_are_flushed_when_a_file_they_compile_in_changes(tmp_path):
+    """numba tracks only each function's own file; a changed digest of the kernel, planner
+    and participant files flushes the loop's cached machine code, once."""
+    flushed = []
+
+    class Cache:
+        def flush(self):
+            flushed.append(1)
+
+    fake = [type("Dispatcher", (), {"_cache": Cache()})() for _ in range(3)]
+    assert fastloop._flush_stale_caches(str(tmp_path), fake) is True  # no digest yet
+    assert fastloop._flush_stale_caches(str(tmp_path), fake) is False
+    assert len(flushed) == 3
+    stamp = tmp_path / "fourarm-kernels.sha256"
+    good = stamp.read_text()
+    stamp.write_text("0" * 64)  # as if strategies/kernel.py had been edited
+    assert fastloop._flush_stale_caches(str(tmp_path), fake) is True
+    assert stamp.read_text() == good and len(flushed) == 6
+    real = [d for d in vars(fastloop).values() if getattr(d, "_cache", None) is not None]
+    assert {"run_ticks", "run_planned", "_first_half"} <= {d.__name__ for d in real}

@@ -85,37 +85,71 @@ def bench_ticks(seconds: float, repeats: int) -> dict:
     return out
 
 
+def _percept_buffer(pc) -> np.ndarray:
+    """A Percept in the layout the compiled loop writes for the planner (``fastloop.P_*``)."""
+    from fourarm.strategies.kernel import MODE_CODES
+
+    return np.concatenate((pc.palm_position_m.ravel(), pc.object_position_m,
+                           pc.object_quat_wxyz, (pc.scale_kg,), pc.xi.ravel(),
+                           pc.xi_dot.ravel(), pc.tau_rendered.ravel(),
+                           (pc.t_s, MODE_CODES[pc.mode])))
+
+
 def bench_participant(seconds: float) -> dict:
-    """One step of the virtual participant, per control tick: its planning layer once per
-    planning period (Python) plus the compiled legs every tick, over recorded percepts.
-    ``participant_us_median`` is the median over planning periods of that per-tick cost."""
+    """One step of the virtual participant, per control tick, over recorded percepts: its
+    planning layer once per planning period plus the compiled legs every tick.
+    ``participant_us_median`` (the median over planning periods of that per-tick cost) and
+    ``participant_plan_us_median`` time the compiled planning layer (what trials run);
+    ``participant_python_plan_us_median`` its readable Python reference."""
+    from fourarm.operator import fastplan
     from fourarm.operator.participant import VirtualParticipant
     from fourarm.operator.population import ParticipantParams
     from fourarm.sim.fastloop import legs_tick
 
     p, _, percepts = _record("C+F", seconds)
-    vp = VirtualParticipant(ParticipantParams(), p, 0)
-    scal, vec = vp.legs_constants()
+    bufs = [_percept_buffer(pc) for pc in percepts]
     out = np.zeros((2, 5))
-    per_tick, plans, legs = [], [], []
-    every = vp.plan_every
-    for k0 in range(0, len(percepts) - every + 1, every):
-        t0 = time.perf_counter_ns()
-        vp.plan(percepts[k0])
-        t1 = time.perf_counter_ns()
-        for j in range(every):
-            pc = percepts[k0 + j]
-            fat = vp.fatigue
-            legs_tick(pc.xi, pc.xi_dot, vp.xi_eq, scal, vec, vp.activation, fat.m_a, fat.m_f,
-                      fat.m_r, fat.f, fat.r, vp.leg_noise[j], out, vp.leg_acc)
-        t2 = time.perf_counter_ns()
-        plans.append(t1 - t0)
-        legs.append((t2 - t1) / every)
-        per_tick.append((t2 - t0) / every)
-    skip = min(20, len(per_tick) // 2)
-    med = lambda a: float(np.median(np.array(a[skip:])) / 1e3)  # noqa: E731
-    return {"participant_us_median": med(per_tick), "participant_plan_us_median": med(plans),
-            "participant_legs_us_median": med(legs), "participant_plan_every_ticks": every}
+    res: dict = {}
+    for compiled in (True, False):
+        vp = VirtualParticipant(ParticipantParams(), p, 0)
+        scal, vec = vp.legs_constants()
+        every = vp.plan_every
+        s = fastplan.pack(vp, np.zeros(6), len(percepts) // every + 2)
+        warm = fastplan.pack(VirtualParticipant(ParticipantParams(), p, 0), np.zeros(6), 2)
+        fastplan.plan(warm, bufs[0], np.random.default_rng(0), np.random.default_rng(1))
+        xi_eq, noise = (s.xi_eq, s.leg_noise) if compiled else (None, None)
+        per_tick, plans, legs = [], [], []
+        for k0 in range(0, len(percepts) - every + 1, every):
+            t0 = time.perf_counter_ns()
+            if compiled:
+                fastplan.plan(s, bufs[k0], vp.rng, vp.leg_rng)
+            else:
+                vp.plan(percepts[k0])
+                xi_eq, noise = vp.xi_eq, vp.leg_noise
+            t1 = time.perf_counter_ns()
+            for j in range(every):
+                pc = percepts[k0 + j]
+                fat = vp.fatigue
+                legs_tick(pc.xi, pc.xi_dot, xi_eq, scal, vec, vp.activation, fat.m_a, fat.m_f,
+                          fat.m_r, fat.f, fat.r, noise[j], out, vp.leg_acc)
+            t2 = time.perf_counter_ns()
+            plans.append(t1 - t0)
+            legs.append((t2 - t1) / every)
+            per_tick.append((t2 - t0) / every)
+        skip = min(20, len(per_tick) // 2)
+
+        def med(a, skip=skip):
+            return float(np.median(np.array(a[skip:])) / 1e3)
+
+        if compiled:
+            res.update({"participant_us_median": med(per_tick),
+                        "participant_plan_us_median": med(plans),
+                        "participant_legs_us_median": med(legs),
+                        "participant_plan_every_ticks": every})
+        else:
+            res["participant_python_plan_us_median"] = med(plans)
+            res["participant_python_us_median"] = med(per_tick)
+    return res
 
 
 def bench_compiled_tick(seconds: float) -> float:
@@ -287,7 +321,7 @@ def format_bench(r: dict) -> str:
                      f"{v['p99_us']:.1f}")
     keys = ["tick_us_median", "tick_us_p99", "participant_us_median",
             "participant_plan_us_median", "participant_legs_us_median",
-            "compiled_tick_us_median", "trial_sim_s",
+            "participant_python_plan_us_median", "compiled_tick_us_median", "trial_sim_s",
             "trial_wall_s", "trial_loop_wall_s", "physics_wall_s", "trial_over_physics_ratio",
             "loop_over_physics_ratio", "realtime_factor_1core", "mj_step_us", "study_trials",
             "study_trials_wall_s", "study_outside_trials_wall_s", "study_sim_s",

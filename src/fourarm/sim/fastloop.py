@@ -699,3 +699,43 @@ def replay_inputs(mp, dp, ctrl, xfrc, inputs, n_ticks, obj, substeps, lazy_senso
             for r in range(6):
                 xfrc[obj, r] = inputs[k, nu + r]
         _physics(mp, dp, substeps, lazy_sensors, opt_flags)
+
+
+# ---------------------------------------------------------------------- numba's on-disk cache
+
+def _flush_stale_caches(cache_dir: str | None = None, dispatchers=None) -> bool:
+    """numba keys a cached function on its own source file only, but ``run_ticks``,
+    ``run_planned`` and ``fastplan.plan`` compile in code and constants from other files (the
+    strategy kernel, the planner, the participant's constants). When any of those files
+    changes, flush the cached machine code of all three modules' functions so that it is
+    compiled afresh; a digest of the files is kept in numba's cache directory (``cache_dir``
+    and ``dispatchers`` replace the real ones in tests). Returns whether it flushed."""
+    import hashlib
+    import inspect
+    import sys
+
+    from fourarm.operator import participant
+
+    modules = (sys.modules[__name__], _fp, _k, participant)
+    digest = hashlib.sha256(b"".join(open(m.__file__, "rb").read() for m in modules))
+    if dispatchers is None:
+        dispatchers = [obj for m in modules[:3] for _, obj in inspect.getmembers(m)
+                       if getattr(obj, "_cache", None) is not None and hasattr(obj, "py_func")]
+    try:
+        if cache_dir is None:
+            cache_dir = run_ticks._cache.cache_path
+        with open(os.path.join(cache_dir, "fourarm-kernels.sha256"), "a+") as f:
+            f.seek(0)
+            if f.read() == digest.hexdigest():
+                return False
+            for disp in dispatchers:
+                disp._cache.flush()
+            f.seek(0)
+            f.truncate()
+            f.write(digest.hexdigest())
+        return True
+    except (OSError, AttributeError):  # no cache directory: numba compiles in memory
+        return False
+
+
+_flush_stale_caches()
