@@ -97,58 +97,71 @@ def _percept_buffer(pc) -> np.ndarray:
 
 def bench_participant(seconds: float) -> dict:
     """One step of the virtual participant, per control tick, over recorded percepts: its
-    planning layer once per planning period plus the compiled legs every tick.
-    ``participant_us_median`` (the median over planning periods of that per-tick cost) and
-    ``participant_plan_us_median`` time the compiled planning layer (what trials run);
-    ``participant_python_plan_us_median`` its readable Python reference."""
+    planning layer once per planning period plus the legs every tick.
+
+    Compiled (what trials run): blocks of 25 planning periods, each one compiled call
+    (``fastloop.replay_participant``, its call overhead included, ~0.2 µs per tick);
+    ``participant_us_median`` is the median over blocks of the per-tick cost,
+    ``participant_plan_us_median`` the same blocks without the legs per planning update,
+    ``participant_legs_us_median`` the difference per tick. The readable Python planning
+    layer (``VirtualParticipant.plan``), per update: ``participant_python_plan_us_median``,
+    with the compiled legs per tick: ``participant_python_us_median``."""
     from fourarm.operator import fastplan
     from fourarm.operator.participant import VirtualParticipant
     from fourarm.operator.population import ParticipantParams
-    from fourarm.sim.fastloop import legs_tick
+    from fourarm.sim.fastloop import legs_tick, replay_participant
 
     p, _, percepts = _record("C+F", seconds)
-    bufs = [_percept_buffer(pc) for pc in percepts]
-    out = np.zeros((2, 5))
-    res: dict = {}
-    for compiled in (True, False):
+    bufs = np.array([_percept_buffer(pc) for pc in percepts])
+    xi = np.array([pc.xi for pc in percepts])
+    xid = np.array([pc.xi_dot for pc in percepts])
+
+    def compiled_blocks(with_legs: bool) -> tuple[list[float], int]:
         vp = VirtualParticipant(ParticipantParams(), p, 0)
-        scal, vec = vp.legs_constants()
         every = vp.plan_every
+        block = max(every, min(25, len(percepts) // (2 * every)) * every)
         s = fastplan.pack(vp, np.zeros(6), len(percepts) // every + 2)
-        warm = fastplan.pack(VirtualParticipant(ParticipantParams(), p, 0), np.zeros(6), 2)
-        fastplan.plan(warm, bufs[0], np.random.default_rng(0), np.random.default_rng(1))
-        xi_eq, noise = (s.xi_eq, s.leg_noise) if compiled else (None, None)
-        per_tick, plans, legs = [], [], []
-        for k0 in range(0, len(percepts) - every + 1, every):
+        scal, vec = vp.legs_constants()
+        fat = vp.fatigue
+        legs = (scal, vec, vp.activation, fat.m_a, fat.m_f, fat.m_r, fat.f, fat.r, vp.leg_acc)
+        times = []
+        for k0 in range(0, len(percepts) - block + 1, block):
+            sl = slice(k0, k0 + block)
             t0 = time.perf_counter_ns()
-            if compiled:
-                fastplan.plan(s, bufs[k0], vp.rng, vp.leg_rng)
-            else:
-                vp.plan(percepts[k0])
-                xi_eq, noise = vp.xi_eq, vp.leg_noise
-            t1 = time.perf_counter_ns()
-            for j in range(every):
-                pc = percepts[k0 + j]
-                fat = vp.fatigue
-                legs_tick(pc.xi, pc.xi_dot, xi_eq, scal, vec, vp.activation, fat.m_a, fat.m_f,
-                          fat.m_r, fat.f, fat.r, noise[j], out, vp.leg_acc)
-            t2 = time.perf_counter_ns()
-            plans.append(t1 - t0)
-            legs.append((t2 - t1) / every)
-            per_tick.append((t2 - t0) / every)
-        skip = min(20, len(per_tick) // 2)
+            replay_participant(s, bufs[sl], xi[sl], xid[sl], *legs, vp.rng, vp.leg_rng, every,
+                               with_legs)
+            times.append((time.perf_counter_ns() - t0) / block / 1e3)
+        return times, every
 
-        def med(a, skip=skip):
-            return float(np.median(np.array(a[skip:])) / 1e3)
+    compiled_blocks(True)  # load the compiled code
+    with_legs, every = compiled_blocks(True)
+    plan_only, _ = compiled_blocks(False)
+    skip = min(2, len(with_legs) // 2)
+    tick_us = float(np.median(with_legs[skip:]))
+    plan_tick_us = float(np.median(plan_only[skip:]))
+    res = {"participant_us_median": tick_us, "participant_plan_us_median": plan_tick_us * every,
+           "participant_legs_us_median": tick_us - plan_tick_us,
+           "participant_plan_every_ticks": every}
 
-        if compiled:
-            res.update({"participant_us_median": med(per_tick),
-                        "participant_plan_us_median": med(plans),
-                        "participant_legs_us_median": med(legs),
-                        "participant_plan_every_ticks": every})
-        else:
-            res["participant_python_plan_us_median"] = med(plans)
-            res["participant_python_us_median"] = med(per_tick)
+    vp = VirtualParticipant(ParticipantParams(), p, 0)
+    scal, vec = vp.legs_constants()
+    out = np.zeros((2, 5))
+    per_tick, plans = [], []
+    for k0 in range(0, len(percepts) - every + 1, every):
+        t0 = time.perf_counter_ns()
+        vp.plan(percepts[k0])
+        t1 = time.perf_counter_ns()
+        for j in range(every):
+            pc = percepts[k0 + j]
+            fat = vp.fatigue
+            legs_tick(pc.xi, pc.xi_dot, vp.xi_eq, scal, vec, vp.activation, fat.m_a, fat.m_f,
+                      fat.m_r, fat.f, fat.r, vp.leg_noise[j], out, vp.leg_acc)
+        t2 = time.perf_counter_ns()
+        plans.append(t1 - t0)
+        per_tick.append((t2 - t0) / every)
+    skip = min(20, len(per_tick) // 2)
+    res["participant_python_plan_us_median"] = float(np.median(plans[skip:]) / 1e3)
+    res["participant_python_us_median"] = float(np.median(per_tick[skip:]) / 1e3)
     return res
 
 

@@ -130,7 +130,8 @@ def build_parser() -> argparse.ArgumentParser:
     sr = sub.add_parser("run", help="one 4A trial on the digital twin; writes the trial files")
     sr.add_argument("--strategy", choices=STRATEGIES, required=True)
     sr.add_argument("--participant", default="default",
-                    help="operator model (default: the scripted operator)")
+                    help="'default' (the typical virtual participant), 'scripted' (the "
+                         "test driver) or a TOML file of participant parameters")
     sr.add_argument("--seed", type=_positive_int, default=0)
     sr.add_argument("--config", metavar="FILE")
     sr.add_argument("--max-time-s", type=_positive_float, default=300.0)

@@ -97,7 +97,8 @@ def load_participant(spec: str) -> ParticipantParams:
         return ParticipantParams()
     path = Path(spec)
     if not path.exists():
-        raise ConfigError(f"--participant {spec!r}: expected 'default' or a TOML file")
+        raise ConfigError(f"--participant {spec!r}: expected 'default', 'scripted' or a TOML "
+                          "file of participant parameters")
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:

@@ -427,6 +427,23 @@ def run_planned(limit, every, head, mid, legs_mid, leg_acc, tail, inputs, s, rng
     return ran
 
 
+@njit(cache=True)
+def replay_participant(s, bufs, xi, xid, lscal, lvec, act, m_a, m_f, m_r, f_rate, r_rate,
+                       leg_acc, rng, leg_rng, every, with_legs):
+    """The compiled participant alone over recorded percepts (``fourarm bench``): its
+    planning layer on ``bufs[k]`` (percept buffers) every ``every`` ticks from the first,
+    and with ``with_legs`` the legs on the felt pose ``xi[k]``, ``xid[k]`` every tick."""
+    foot = np.empty((2, 5))
+    for k in range(bufs.shape[0]):
+        j = k % every
+        if j == 0:
+            _fp.plan(s, bufs[k], rng, leg_rng)
+        if with_legs:
+            legs_tick(xi[k], xid[k], s.xi_eq, lscal, lvec, act, m_a, m_f, m_r, f_rate, r_rate,
+                      s.leg_noise[j], foot, leg_acc)
+    return bufs.shape[0]
+
+
 # layout of the percept buffer (``pbuf``): what the operator perceives after a call
 P_PALMS, P_OBJ, P_QUAT, P_SCALE, P_XI, P_XID, P_TAU, P_T, P_MODE, N_P = (
     0, 6, 9, 13, 14, 24, 34, 44, 45, 46)
