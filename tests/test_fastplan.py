@@ -92,3 +92,12 @@ def test_pack_keeps_the_delay_lines_in_order():
     assert n == vp.eye.n + 1
     assert s.eye[row, 13] == expected[3] == 5.0  # 0..n+4 pushed, then -1: the slots hold 5..n+4, -1
     assert s.eye[(row + 1) % s.eye.shape[0], 14] == fastplan.M_FETCHING
+
+
+def test_no_way_back_to_the_python_planner_mid_trial():
+    p = load_params()
+    loop = ClosedLoop(p, VirtualParticipant(ParticipantParams(), p, 0), max_time_s=1.0)
+    loop.advance(10)
+    loop._fast.compiled_planner = False
+    with pytest.raises(RuntimeError, match="compiled planner"):
+        loop.advance(10)

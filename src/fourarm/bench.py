@@ -64,24 +64,36 @@ def _record(strategy: str, seconds: float):
 
 
 def bench_ticks(seconds: float, repeats: int) -> dict:
+    """``SharedControl.step`` per strategy over observations recorded in a closed-loop trial.
+    ``repeats`` rounds, each timing one pass per strategy in turn (interleaved, so that a slow
+    spell of the machine hits one round, not one strategy); per strategy the round with the
+    lowest median is reported (its median and 99th percentile: the minimum is the usual
+    estimate of a cost under interference, as for the trial), ``rounds_median_us`` lists
+    every round's median."""
     from fourarm.strategies import SharedControl
 
-    out = {}
+    runs = {}
     for s in STRATEGIES:
         p, obs, _ = _record(s, seconds)
         sc = SharedControl(p)
         st = sc.initial_state()
         for o in obs[:200]:  # warm-up
             st, _, _ = sc.step(st, o, 0.005)
-        samples = []
-        for _ in range(repeats):
+        runs[s] = (sc, obs, [])
+    for _ in range(repeats):
+        for sc, obs, rounds in runs.values():
             st = sc.initial_state()
-            for o in obs:
+            samples = np.empty(len(obs))
+            for k, o in enumerate(obs):
                 t0 = time.perf_counter_ns()
                 st, _, _ = sc.step(st, o, 0.005)
-                samples.append(time.perf_counter_ns() - t0)
-        a = np.array(samples) / 1e3
-        out[s] = {"median_us": float(np.median(a)), "p99_us": float(np.percentile(a, 99))}
+                samples[k] = time.perf_counter_ns() - t0
+            rounds.append(samples / 1e3)
+    out = {}
+    for s, (_, _, rounds) in runs.items():
+        best = min(rounds, key=np.median)
+        out[s] = {"median_us": float(np.median(best)), "p99_us": float(np.percentile(best, 99)),
+                  "rounds_median_us": [float(np.median(r)) for r in rounds]}
     return out
 
 
@@ -302,7 +314,7 @@ def run_bench(quick: bool = False, progress: bool = True) -> dict:
     p = load_params()
     res: dict = {"quick": quick}
     _stage("strategy ticks (4 strategies)", progress)
-    ticks = bench_ticks(seconds=3.0 if quick else 20.0, repeats=1 if quick else 3)
+    ticks = bench_ticks(seconds=3.0 if quick else 20.0, repeats=1 if quick else 9)
     res["tick_us_per_strategy"] = ticks
     worst = max(ticks, key=lambda s: ticks[s]["median_us"])
     res["tick_us_median"] = ticks[worst]["median_us"]

@@ -280,6 +280,8 @@ def _kind(s):
 def _insert_step(s, kind, arg):
     """``steps.insert(step, (kind, arg))``."""
     n, at = s.iv[I_NSTEPS], s.iv[I_STEP]
+    if n >= s.steps.shape[0]:  # pack() leaves room for two per planning update
+        raise IndexError("fastplan: the step list is full")
     for k in range(n, at, -1):
         s.steps[k, 0], s.steps[k, 1] = s.steps[k - 1, 0], s.steps[k - 1, 1]
     s.steps[at, 0], s.steps[at, 1] = kind, arg

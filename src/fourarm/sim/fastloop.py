@@ -642,6 +642,9 @@ class FastDriver:
         hand = self.hand
         limit = min(max_ticks, ticks_left)
         done = 0
+        if self.plan_state is not None and not self.compiled_planner:
+            raise RuntimeError("the compiled planner owns the participant's state of this "
+                               "trial; it cannot go back to the Python plan")
         if self.compiled_planner:
             done = self._advance_compiled(limit)
         elif self.planner:
