@@ -396,17 +396,26 @@ def run_ticks(n, begin, mp, dp, qpos, qvel, ctrl, site_xpos, site_xmat, sensorda
 
 
 @njit(cache=True)
-def run_planned(limit, every, head, mid, legs_mid, leg_acc, tail, inputs, s, rng, leg_rng,
-                twin_rng, noise_std, ft, dummy25):
+def run_planned(limit, begin, every, head, mid, legs_mid, leg_acc, tail, inputs, s, rng,
+                leg_rng, twin_rng, noise_std, ft, dummy25):
     """Up to ``limit`` ticks of :func:`run_ticks` with the virtual participant's planning
     layer compiled (:func:`fourarm.operator.fastplan.plan` on the state ``s``) every
     ``every`` ticks: ``FastDriver.advance``'s loop without Python in between. Stops after one
-    tick once the participant is done. F/T noise is drawn from ``twin_rng`` per tick as
-    ``FastDriver._ft_block`` does (into ``ft``, at least ``every`` + 1 rows). Returns the
-    number of ticks run."""
+    tick once the participant is done. With ``begin`` the first tick's first half is done
+    first (``FastDriver.first_half``; one entry point, one compilation). F/T noise is drawn
+    from ``twin_rng`` per tick as ``FastDriver._ft_block`` does (into ``ft``, at least
+    ``every`` + 1 rows). Returns the number of ticks run."""
     iv = s.iv
     pbuf = tail[4]
     ran = 0
+    if begin:
+        if noise_std > 0:
+            for i in range(2):
+                for r in range(3):
+                    ft[0, i, r] = twin_rng.standard_normal()
+        run_ticks(0, True, *head, ft, *mid, True, dummy25, s.xi_eq, *legs_mid,
+                  s.leg_noise[0:0], leg_acc, float(iv[_fp.I_SCREWS_DONE]), s.hand, *tail,
+                  inputs)
     while ran < limit:
         k = iv[_fp.I_TICK] % every
         if k == 0:
@@ -623,7 +632,11 @@ class FastDriver:
     def first_half(self) -> None:
         """The ports and strategy of the current tick (before the operator acts)."""
         if not self.begun:
-            self.run(0, self._dummy25, None, 0.0)
+            if self.compiled_planner:
+                self.begun = True
+                self._run_planned(0, True)
+            else:
+                self.run(0, self._dummy25, None, 0.0)
             self.sync()
 
     def sync(self) -> None:
@@ -690,6 +703,15 @@ class FastDriver:
 
     def _advance_compiled(self, limit: int) -> int:
         """``advance`` with the planning layer compiled (:func:`run_planned`)."""
+        if not self.begun:
+            self.first_half()
+        ran = self._run_planned(limit, False)
+        loop = self.loop
+        _fp.unpack(self.plan_state, loop.operator)
+        loop.hand = (self.hand[:3].copy(), self.hand[3:].copy())
+        return ran
+
+    def _run_planned(self, limit: int, begin: bool) -> int:
         loop, op = self.loop, self.loop.operator
         every = op.plan_every
         if self.plan_state is None:
@@ -698,12 +720,10 @@ class FastDriver:
         fat = op.fatigue
         legs_mid = (self.lscal, self.lvec, op.activation, fat.m_a, fat.m_f, fat.m_r, fat.f,
                     fat.r)
-        ran = run_planned(limit, every, self._head, self._mid, legs_mid, op.leg_acc,
-                          self._tail, self.inputs, self.plan_state, op.rng, op.leg_rng,
-                          loop.twin.rng, self.noise_std, self._ft_planned, self._dummy25)
-        _fp.unpack(self.plan_state, op)
-        loop.hand = (self.hand[:3].copy(), self.hand[3:].copy())
-        return int(ran)
+        return int(run_planned(limit, begin, every, self._head, self._mid, legs_mid,
+                               op.leg_acc, self._tail, self.inputs, self.plan_state, op.rng,
+                               op.leg_rng, loop.twin.rng, self.noise_std, self._ft_planned,
+                               self._dummy25))
 
 
 @njit(cache=True)
