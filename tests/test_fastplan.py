@@ -101,3 +101,24 @@ def test_no_way_back_to_the_python_planner_mid_trial():
     loop._fast.compiled_planner = False
     with pytest.raises(RuntimeError, match="compiled planner"):
         loop.advance(10)
+
+
+def test_a_subclass_or_a_replaced_method_keeps_the_python_planner():
+    """The compiled copy would ignore a changed model: only a plain participant compiles."""
+
+    class StandStill(VirtualParticipant):
+        def _equilibrium(self, *args):
+            return np.zeros((2, 5))
+
+    p = load_params()
+    loop = ClosedLoop(p, StandStill(ParticipantParams(), p, 0), max_time_s=0.5)
+    assert loop.advance(40) == 40
+    assert loop._fast.plan_state is None
+    np.testing.assert_array_equal(loop.operator.xi_eq, 0.0)  # the override ran
+    vp = VirtualParticipant(ParticipantParams(), p, 0)
+    assert fastplan.can_compile(vp)
+    vp._do_grasp = lambda *args: None
+    assert not fastplan.can_compile(vp)
+    vp = VirtualParticipant(ParticipantParams(), p, 0)
+    vp.steps.append(("wave", None))
+    assert not fastplan.can_compile(vp)

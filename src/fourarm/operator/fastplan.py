@@ -97,6 +97,19 @@ class PlanState(NamedTuple):
 # ------------------------------------------------------------------ packing
 
 
+def can_compile(vp) -> bool:
+    """Whether this module computes ``vp``'s planning layer: a plain
+    :class:`~fourarm.operator.participant.VirtualParticipant` (a subclass may override any
+    part of the model, which the compiled copy would silently ignore), no method replaced on
+    the instance, and a task plan of known steps."""
+    from fourarm.operator.participant import VirtualParticipant
+
+    return (type(vp) is VirtualParticipant
+            and not any(callable(v) for v in vars(vp).values())
+            and all(k in KINDS and a in ARGS for k, a in vp.steps))
+
+
+
 def _ring(line, width: int, row) -> tuple[np.ndarray, int]:
     """A DelayLine as (ring, count): its items in order from slot 0."""
     ring = np.zeros((line.n + 1, width))

@@ -26,7 +26,6 @@ import numpy as np
 from numba import njit, types
 
 from fourarm.operator import fastplan as _fp
-from fourarm.operator.participant import VirtualParticipant
 from fourarm.sim.loop import Percept
 from fourarm.sim.twin import SCALE_DISPLAY_TAU_S
 from fourarm.strategies import kernel as _k
@@ -555,10 +554,8 @@ class FastDriver:
         self.planner = all(hasattr(op, a) for a in ("plan", "plan_every", "legs_constants"))
         # the participant's own planning layer (not a replaced ``plan``) runs compiled
         # (``fourarm.operator.fastplan``) unless the loop asks for the Python one
-        self.compiled_planner = (
-            self.planner and getattr(loop, "compiled_planner", True) and tw.has_object
-            and isinstance(op, VirtualParticipant) and type(op).plan is VirtualParticipant.plan
-            and "plan" not in vars(op))
+        self.compiled_planner = (self.planner and getattr(loop, "compiled_planner", True)
+                                 and tw.has_object and _fp.can_compile(op))
         self.plan_state = None
         if self.planner:
             self.lscal, self.lvec = op.legs_constants()
