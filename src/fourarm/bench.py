@@ -97,16 +97,6 @@ def bench_ticks(seconds: float, repeats: int) -> dict:
     return out
 
 
-def _percept_buffer(pc) -> np.ndarray:
-    """A Percept in the layout the compiled loop writes for the planner (``fastloop.P_*``)."""
-    from fourarm.strategies.kernel import MODE_CODES
-
-    return np.concatenate((pc.palm_position_m.ravel(), pc.object_position_m,
-                           pc.object_quat_wxyz, (pc.scale_kg,), pc.xi.ravel(),
-                           pc.xi_dot.ravel(), pc.tau_rendered.ravel(),
-                           (pc.t_s, MODE_CODES[pc.mode])))
-
-
 def bench_participant(seconds: float) -> dict:
     """One step of the virtual participant, per control tick, over recorded percepts: its
     planning layer once per planning period plus the legs every tick.
@@ -124,7 +114,7 @@ def bench_participant(seconds: float) -> dict:
     from fourarm.sim.fastloop import legs_tick, replay_participant
 
     p, _, percepts = _record("C+F", seconds)
-    bufs = np.array([_percept_buffer(pc) for pc in percepts])
+    bufs = np.array([fastplan.percept_buffer(pc) for pc in percepts])
     xi = np.array([pc.xi for pc in percepts])
     xid = np.array([pc.xi_dot for pc in percepts])
 

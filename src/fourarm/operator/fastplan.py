@@ -55,9 +55,10 @@ S_APPROACH, S_TOUCH, S_SQUEEZE = range(3)
  V_SCREW_LEFT, V_T_SWITCH, V_STAGE_T0, V_EXTENT, N_V) = range(13)
 # plan rows (``obj_plan``, ``palm_plan[i]``): x0 (3), xf (3), t0, duration
 P_X0, P_XF, P_T0, P_DUR, N_PLAN = 0, 3, 6, 7, 8
-# the percept buffer written by ``fourarm.sim.fastloop._write_percept`` (same layout)
-B_PALMS, B_OBJ, B_QUAT, B_SCALE, B_XI, B_XID, B_TAU, B_T, B_MODE = (0, 6, 9, 13, 14, 24, 34,
-                                                                    44, 45)
+# the percept buffer: what the compiled loop writes after each call
+# (``fourarm.sim.fastloop._write_percept``) and the planner reads
+P_PALMS, P_OBJ, P_QUAT, P_SCALE, P_XI, P_XID, P_TAU, P_T, P_MODE, N_P = (
+    0, 6, 9, 13, 14, 24, 34, 44, 45, 46)
 EYE_ROW = 15  # palms (6), object (3), quaternion (4), scale, mode
 PRO_ROW = 30  # xi (10), xi_dot (10), rendered torque (10)
 
@@ -202,6 +203,21 @@ def pack(vp, hand: np.ndarray, max_plans: int) -> PlanState:
                      obj0, nd_anchor, eye, proprio, lag, slip,
                      np.radians(np.array(SCREW_ANGLES_DEG, dtype=float)),
                      vp.xi_eq.copy(), np.array(vp.leg_noise, dtype=float), hand)
+
+
+def percept_buffer(pc) -> np.ndarray:
+    """A :class:`fourarm.sim.loop.Percept` as the percept buffer (``P_*`` layout)."""
+    b = np.empty(N_P)
+    b[P_PALMS:P_OBJ] = np.ravel(pc.palm_position_m)
+    b[P_OBJ:P_QUAT] = pc.object_position_m
+    b[P_QUAT:P_SCALE] = pc.object_quat_wxyz
+    b[P_SCALE] = pc.scale_kg
+    b[P_XI:P_XID] = np.ravel(pc.xi)
+    b[P_XID:P_TAU] = np.ravel(pc.xi_dot)
+    b[P_TAU:P_T] = np.ravel(pc.tau_rendered)
+    b[P_T] = pc.t_s
+    b[P_MODE] = MODE_CODES[pc.mode]
+    return b
 
 
 def unpack(s: PlanState, vp) -> None:
@@ -703,9 +719,9 @@ def plan(s, pbuf, rng, leg_rng):
     """``VirtualParticipant.plan`` on the percept buffer ``pbuf``: updates ``s.xi_eq``,
     ``s.hand`` and ``s.leg_noise``, draws from ``rng`` (vision, screws) and ``leg_rng``."""
     c, iv, fv = s.c, s.iv, s.fv
-    t = pbuf[B_T]
+    t = pbuf[P_T]
     dt = c[C_DT]
-    pro = _push(s.proprio, iv, I_PRO_N, pbuf[B_XI:B_T])
+    pro = _push(s.proprio, iv, I_PRO_N, pbuf[P_XI:P_T])
     ln = s.leg_noise
     for a in range(ln.shape[0]):
         for b in range(2):
@@ -714,8 +730,8 @@ def plan(s, pbuf, rng, leg_rng):
                     ln[a, b, e, r] = leg_rng.standard_normal()
     # eyes: delayed, with a slowly varying (AR(1)) estimation error
     eye_in = np.empty(EYE_ROW)
-    eye_in[:14] = pbuf[:14]
-    eye_in[14] = pbuf[B_MODE]
+    eye_in[:14] = pbuf[P_PALMS:P_XI]
+    eye_in[14] = pbuf[P_MODE]
     seen = s.eye[_push(s.eye, iv, I_EYE_N, eye_in)]
     va, vc = c[C_VIS_A], c[C_VIS_C]
     for a in range(3):

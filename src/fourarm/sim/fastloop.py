@@ -26,6 +26,18 @@ import numpy as np
 from numba import njit, types
 
 from fourarm.operator import fastplan as _fp
+from fourarm.operator.fastplan import (
+    N_P,
+    P_MODE,
+    P_OBJ,
+    P_PALMS,
+    P_QUAT,
+    P_SCALE,
+    P_T,
+    P_TAU,
+    P_XI,
+    P_XID,
+)
 from fourarm.sim.loop import Percept
 from fourarm.sim.twin import SCALE_DISPLAY_TAU_S
 from fourarm.strategies import kernel as _k
@@ -395,6 +407,14 @@ def run_ticks(n, begin, mp, dp, qpos, qvel, ctrl, site_xpos, site_xmat, sensorda
 
 
 @njit(cache=True)
+def _draw_normals(rng, out):
+    """``out[...] = rng.standard_normal(out.shape)``, element by element in C order."""
+    flat = out.reshape(-1)
+    for k in range(flat.shape[0]):
+        flat[k] = rng.standard_normal()
+
+
+@njit(cache=True)
 def run_planned(limit, begin, every, head, mid, legs_mid, leg_acc, tail, inputs, s, rng,
                 leg_rng, twin_rng, noise_std, ft, dummy25):
     """Up to ``limit`` ticks of :func:`run_ticks` with the virtual participant's planning
@@ -409,9 +429,7 @@ def run_planned(limit, begin, every, head, mid, legs_mid, leg_acc, tail, inputs,
     ran = 0
     if begin:
         if noise_std > 0:
-            for i in range(2):
-                for r in range(3):
-                    ft[0, i, r] = twin_rng.standard_normal()
+            _draw_normals(twin_rng, ft[0:1])
         run_ticks(0, True, *head, ft, *mid, True, dummy25, s.xi_eq, *legs_mid,
                   s.leg_noise[0:0], leg_acc, float(iv[_fp.I_SCREWS_DONE]), s.hand, *tail,
                   inputs)
@@ -421,10 +439,7 @@ def run_planned(limit, begin, every, head, mid, legs_mid, leg_acc, tail, inputs,
             _fp.plan(s, pbuf, rng, leg_rng)
         n = 1 if iv[_fp.I_DONE] == 1 else min(every - k, limit - ran)
         if noise_std > 0:
-            for a in range(n):
-                for i in range(2):
-                    for r in range(3):
-                        ft[1 + a, i, r] = twin_rng.standard_normal()
+            _draw_normals(twin_rng, ft[1:1 + n])
         run_ticks(n, False, *head, ft, *mid, True, dummy25, s.xi_eq, *legs_mid,
                   s.leg_noise[k:k + n], leg_acc, float(iv[_fp.I_SCREWS_DONE]), s.hand, *tail,
                   inputs)
@@ -452,9 +467,6 @@ def replay_participant(s, bufs, xi, xid, lscal, lvec, act, m_a, m_f, m_r, f_rate
     return bufs.shape[0]
 
 
-# layout of the percept buffer (``pbuf``): what the operator perceives after a call
-P_PALMS, P_OBJ, P_QUAT, P_SCALE, P_XI, P_XID, P_TAU, P_T, P_MODE, N_P = (
-    0, 6, 9, 13, 14, 24, 34, 44, 45, 46)
 
 
 @njit(cache=True)
@@ -700,8 +712,6 @@ class FastDriver:
 
     def _advance_compiled(self, limit: int) -> int:
         """``advance`` with the planning layer compiled (:func:`run_planned`)."""
-        if not self.begun:
-            self.first_half()
         ran = self._run_planned(limit, False)
         loop = self.loop
         _fp.unpack(self.plan_state, loop.operator)
