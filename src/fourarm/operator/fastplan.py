@@ -243,12 +243,42 @@ def _vp_mode_name(code: int) -> str:
 # ------------------------------------------------------------------ compiled helpers
 
 
+# Copies and fills are explicit loops: numba compiles a slice assignment or an array
+# expression afresh at every place it appears, which made the first compile slow.
+
+
+@njit(cache=True)
+def _copy1(dst, src):
+    for r in range(dst.shape[0]):
+        dst[r] = src[r]
+
+
+@njit(cache=True)
+def _copy2(dst, src):
+    for i in range(dst.shape[0]):
+        for r in range(dst.shape[1]):
+            dst[i, r] = src[i, r]
+
+
+@njit(cache=True)
+def _fill1(dst, value):
+    for r in range(dst.shape[0]):
+        dst[r] = value
+
+
+@njit(cache=True)
+def _fill2(dst, value):
+    for i in range(dst.shape[0]):
+        for r in range(dst.shape[1]):
+            dst[i, r] = value
+
+
 @njit(cache=True)
 def _push(ring, iv, counter, values):
-    """``DelayLine.push``: store ``values``, return the ring row of the delayed value."""
+    """``DelayLine.push``: store ``values`` (1-D), return the ring row of the delayed value."""
     n = iv[counter]
     cap = ring.shape[0]
-    ring[n % cap, :] = values
+    _copy1(ring[n % cap], values)
     iv[counter] = n + 1
     oldest = n - (cap - 1) if n >= cap - 1 else 0
     return oldest % cap
@@ -320,7 +350,7 @@ def _insert_step(s, kind, arg):
 @njit(cache=True)
 def _advance(s, t):
     """``VirtualParticipant._advance``: the next sub-task."""
-    s.correction[:] = 0.0
+    _fill2(s.correction, 0.0)
     s.iv[I_STEP] += 1
     s.fv[V_STEP_T0] = t
     s.fv[V_WAIT] = t + s.c[C_REACTION]
@@ -358,7 +388,7 @@ def _grip_targets(s, centre, out):
 @njit(cache=True)
 def _hold_targets(s, palms, out):
     if s.iv[I_OBJ_PLAN] == 0:
-        out[:, :] = palms
+        _copy2(out, palms)
     else:
         _grip_targets(s, s.obj_plan[P_XF:P_XF + 3], out)
 
@@ -367,7 +397,7 @@ def _hold_targets(s, palms, out):
 def _goal(s, arg, obj, out):
     c = s.c
     if arg == A_FRONT:
-        out[:] = c[C_FRONT:C_FRONT + 3]
+        _copy1(out, c[C_FRONT:C_FRONT + 3])
     elif arg == A_SCALE_ABOVE or arg == A_SCALE or arg == A_FINAL_ABOVE or arg == A_FINAL:
         if arg == A_SCALE_ABOVE or arg == A_SCALE:
             out[0], out[1] = c[C_SCALE_XY], c[C_SCALE_XY + 1]
@@ -377,7 +407,7 @@ def _goal(s, arg, obj, out):
             rest_z = c[C_TABLE_Z] + c[C_H + 2]
         out[2] = rest_z + (0.04 if arg == A_SCALE_ABOVE or arg == A_FINAL_ABOVE else 0.002)
     else:
-        out[:] = obj
+        _copy1(out, obj)
 
 
 @njit(cache=True)
@@ -390,7 +420,7 @@ def _update_slip(s, palms, obj):
         iv[I_SLIP_SET] = 1
     else:
         fv[V_SLIP_REL] = fv[V_SLIP_REL] + s.c[C_SLIP_A] * (rel - fv[V_SLIP_REL])
-    row = _push(s.slip, iv, I_SLIP_N, fv[V_SLIP_REL])
+    row = _push(s.slip, iv, I_SLIP_N, fv[V_SLIP_REL:V_SLIP_REL + 1])
     fv[V_SLIP_RATE] = (fv[V_SLIP_REL] - s.slip[row, 0]) / 0.5
     kind = _kind(s)[0]
     holding = (kind == K_CARRY or kind == K_SCREWS) and iv[I_OBJ_PLAN] == 1
@@ -432,12 +462,12 @@ def _do_grasp(s, t, palms, obj, coordinated, mode, felt_l, felt_r, targets):
         fv[V_SQUEEZE] = max(fv[V_SQUEEZE], 0.02)
     if mode == M_RELEASED and c[C_COORD] == 1.0:
         fv[V_SQ_YAW] = min(fv[V_SQ_YAW] + RAD10 * dt, 1.5 * c[C_YAW_LIM])
-        targets[:, :] = palms
+        _copy2(targets, palms)
         return
     if iv[I_STAGE] == S_APPROACH:
         if _plan_done(s.palm_plan[0], t) and _plan_done(s.palm_plan[1], t):
             iv[I_STAGE], fv[V_STAGE_T0] = S_TOUCH, t
-            s.anchor[:] = obj
+            _copy1(s.anchor, obj)
             s.anchor[2] = max(obj[2] + GRASP_ABOVE, c[C_MIN_Z])
         for i in range(2):
             pl = s.palm_plan[i]
@@ -484,28 +514,29 @@ def _do_carry(s, t, palms, obj, arg, targets):
         fv[V_STEP_T0] = t
         iv[I_PALM_PLAN] = 0
         iv[I_OBJ_PLAN] = 0
-        s.correction[:] = 0.0
-        targets[:, :] = palms
+        _fill2(s.correction, 0.0)
+        _copy2(targets, palms)
         return
     far = math.sqrt((goal[0] - obj[0]) ** 2 + (goal[1] - obj[1]) ** 2) > 0.05
     op = s.obj_plan
     fg = s.final_goal
     if iv[I_OBJ_PLAN] == 0 or iv[I_FINAL_GOAL] == 0 or \
             _norm3(fg[0] - goal[0], fg[1] - goal[1], fg[2] - goal[2]) > 1e-6:
-        fg[:] = goal
+        _copy1(fg, goal)
         iv[I_FINAL_GOAL] = 1
         first = np.empty(3)
         if far and obj[2] < goal[2] + 0.03:  # from a support, lift first, then move across
             first[0], first[1], first[2] = obj[0] + 0.0, obj[1] + 0.0, obj[2] + 0.08
         else:
-            first[:] = goal
+            _copy1(first, goal)
         d = _norm3(first[0] - obj[0], first[1] - obj[1], first[2] - obj[2])
         _plan_set(op, obj, first, t, _move_time(s.c, d) + 0.5)
         iv[I_OBJ_PLAN] = 1
     elif _plan_done(op, t) and _norm3(op[3] - goal[0], op[4] - goal[1], op[5] - goal[2]) > \
             1e-6 and _norm3(obj[0] - op[3], obj[1] - op[4], obj[2] - op[5]) < 0.03:
         d = _norm3(goal[0] - obj[0], goal[1] - obj[1], goal[2] - obj[2])
-        xf = op[P_XF:P_XF + 3].copy()
+        xf = np.empty(3)
+        _copy1(xf, op[P_XF:P_XF + 3])
         _plan_set(op, xf, goal, t, _move_time(s.c, d) + 0.5)
     target = np.empty(3)
     _plan_at(op, t, target)
@@ -533,7 +564,7 @@ def _do_screws(s, rng, t, palms, obj, quat, targets):
         _insert_step(s, K_GRASP, A_HERE)
         iv[I_PALM_PLAN] = 0
         iv[I_OBJ_PLAN] = 0
-        targets[:, :] = palms
+        _copy2(targets, palms)
         return 0.0
     w, x, y, z = quat[0], quat[1], quat[2], quat[3]
     angle = math.atan2(2 * (x * z + w * y), 1 - 2 * (x * x + y * y))
@@ -570,7 +601,7 @@ def _do_release(s, t, palms, obj, mode, targets):
         _hold_targets(s, palms, targets)
         return True
     if mode == M_FETCHING:
-        targets[:, :] = palms
+        _copy2(targets, palms)
         return False
     wide = c[C_H + 1] + min(0.09 + 0.05 * max(t - s.fv[V_STEP_T0] - 1.0, 0.0), 0.25)
     for i in range(2):
@@ -623,7 +654,7 @@ def _equilibrium(s, t, targets, palms, obj, coordinated, mode, roll_rate, open_g
         if iv[I_CENTER] == 0:
             for r in range(5):
                 cx[r] = s.proprio[pro, 5 * j + r] if r < 3 else 0.0
-            s.center0[:] = cx
+            _copy1(s.center0, cx)
             for r in range(3):
                 s.obj0[r] = (palms[0, r] + palms[1, r]) / 2
             iv[I_CENTER] = 1
@@ -640,7 +671,7 @@ def _equilibrium(s, t, targets, palms, obj, coordinated, mode, roll_rate, open_g
             if iv[I_OBJ_PLAN] == 1:
                 _plan_at(s.obj_plan, t, goal)
             else:
-                goal[:] = obj
+                _copy1(goal, obj)
             for r in range(3):
                 err[r] = goal[r] - obj[r]
         gain = (1.0 + 2.0 * k) * dt
@@ -659,8 +690,8 @@ def _equilibrium(s, t, targets, palms, obj, coordinated, mode, roll_rate, open_g
         for r in range(3):
             lim = c[C_CLIM + r]
             cx[r] = min(max(cx[r], -lim), lim)
-        xi[:, :] = 0.0
-        xi[j, :] = cx
+        _fill2(xi, 0.0)
+        _copy1(xi[j], cx)
         sign = 1.0 if j == 1 else -1.0  # positive squeeze = internal rotation
         if open_grasp:  # open as fast as the mapping allows
             xi[j, 4] = -sign * (c[C_YAW_DZ] + c[C_SQUEEZE_RATE] / c[C_YC34])
@@ -670,7 +701,7 @@ def _equilibrium(s, t, targets, palms, obj, coordinated, mode, roll_rate, open_g
         xi[j, 3] = _roll_for(c, roll_rate)
         o = 1 - j
         if iv[I_ND_ANCHOR] == 0:
-            s.nd_anchor[:] = cx
+            _copy1(s.nd_anchor, cx)
             iv[I_ND_ANCHOR] = 1
         t_sw = fv[V_T_SWITCH] if (iv[I_T_SWITCH] == 1 and fv[V_T_SWITCH] != 0.0) else t
         w = math.exp(-(t - t_sw) / max(c[C_PERSIST], 1e-3))
@@ -681,7 +712,10 @@ def _equilibrium(s, t, targets, palms, obj, coordinated, mode, roll_rate, open_g
     if mode == M_FETCHING:
         _feet_for_attractors(c, palms, xi)
         return
-    err = targets - palms
+    err = np.empty((2, 3))
+    for i in range(2):
+        for r in range(3):
+            err[i, r] = targets[i, r] - palms[i, r]
     if iv[I_OBJ_PLAN] == 1:
         # holding: correct where the object is (common mode) and the palms' difference
         at = np.empty(3)
@@ -705,7 +739,7 @@ def _equilibrium(s, t, targets, palms, obj, coordinated, mode, roll_rate, open_g
             goal[i, r] = targets[i, r] + cr
     row = _push(s.lag, iv, I_LAG_N, goal[nd])
     if abs(goal[dom, 1] - palms[dom, 1]) > 0.03:  # moving sideways: the other foot lags
-        goal[nd, :] = s.lag[row]
+        _copy1(goal[nd], s.lag[row])
     _feet_for_attractors(c, goal, xi)
     xi[1, 3] = _roll_for(c, roll_rate)
     xi[0, 3] = -_roll_for(c, roll_rate)
@@ -730,7 +764,7 @@ def plan(s, pbuf, rng, leg_rng):
                     ln[a, b, e, r] = leg_rng.standard_normal()
     # eyes: delayed, with a slowly varying (AR(1)) estimation error
     eye_in = np.empty(EYE_ROW)
-    eye_in[:14] = pbuf[P_PALMS:P_XI]
+    _copy1(eye_in[:14], pbuf[P_PALMS:P_XI])
     eye_in[14] = pbuf[P_MODE]
     seen = s.eye[_push(s.eye, iv, I_EYE_N, eye_in)]
     va, vc = c[C_VIS_A], c[C_VIS_C]
@@ -743,7 +777,8 @@ def plan(s, pbuf, rng, leg_rng):
         palms[0, r] = seen[r] + s.vis_err[0, r]
         palms[1, r] = seen[3 + r] + s.vis_err[1, r]
         obj[r] = seen[6 + r] + s.vis_err[2, r]
-    quat = seen[9:13].copy()
+    quat = np.empty(4)
+    _copy1(quat, seen[9:13])
     scale = seen[13]
     mode = int(seen[14])
     w, x, y, z = quat[0], quat[1], quat[2], quat[3]
@@ -761,7 +796,7 @@ def plan(s, pbuf, rng, leg_rng):
         # the display shows the grasp lost while I meant to hold it: close with yaw
         fv[V_SQ_YAW] = min(fv[V_SQ_YAW] + RAD20 * dt, 1.5 * c[C_YAW_LIM])
     kind, arg = _kind(s)
-    s.hand[:] = 0.0
+    _fill1(s.hand, 0.0)
     roll_rate = 0.0
     open_grasp = False
     targets = np.empty((2, 3))
