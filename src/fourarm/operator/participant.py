@@ -20,6 +20,13 @@ bounded by a three-compartment fatigue model per joint group; signal-dependent n
 dominant leg leading side-by-side transport; after the switch to one-foot control the
 non-dominant foot keeps moving for a while. The hands screw the four screws (a disturbance
 wrench on the held object) and read the scale.
+
+This file is the readable model. Trials run compiled copies of its two layers:
+``fourarm.operator.fastplan.plan`` (the planning layer, :meth:`VirtualParticipant.plan`) and
+``fourarm.sim.fastloop.legs_tick`` (:meth:`VirtualParticipant._legs`). A change to the model
+here must be made there too: ``tests/test_fastplan.py`` and ``tests/test_fastloop.py`` compare
+the copies with this code, trial by trial, and fail until both agree (a subclass or a method
+replaced on an instance runs this Python code instead, see ``fastplan.can_compile``).
 """
 
 from __future__ import annotations
