@@ -6,8 +6,8 @@ the neural equilibrium command ``xi_eq`` of both feet and the hands' wrench. Thi
 computes the same update on flat arrays, so that a whole chunk of a trial (planning layer,
 legs, strategy, ports and physics) runs without returning to Python. The same random streams
 are used (numba draws from the participant's own ``numpy.random.Generator`` objects, bit for
-bit), so a trial is the same with either planner: ``tests/test_fastplan.py`` checks whole
-trials of all four strategies against the Python planner.
+bit), so a trial is the same with either planner: ``tests/test_fastplan.py`` compares a whole
+U+F trial and 45 s of U, C and C+F with the Python planner.
 
 State lives in a :class:`PlanState` (a named tuple of arrays) made from a participant by
 :func:`pack` at any point of its life; :func:`unpack` writes the participant's visible state
@@ -38,14 +38,24 @@ M_FETCHING = MODE_CODES["fetching"]
 STAGES = ("approach", "touch", "squeeze")
 S_APPROACH, S_TOUCH, S_SQUEEZE = range(3)
 
-# constants (``c``)
+
+
+def _offsets(*sizes: int) -> tuple[int, ...]:
+    """Start offsets of consecutive fields of these sizes, then the total size."""
+    starts = [sum(sizes[:k]) for k in range(len(sizes))]
+    return (*starts, sum(sizes))
+
+
+# constants (``c``), sizes in the second tuple
 (C_DT, C_H, C_FRONT, C_SCALE_XY, C_FINAL_XY, C_TABLE_Z, C_SCALE_TOP, C_XO, C_REST, C_MIN_Z,
  C_YU10, C_YU01, C_YU22, C_YU33, C_YC01, C_YC10, C_YC22, C_YC34, C_ROLL_DZ, C_YAW_DZ,
  C_YAW_LIM, C_SKILL, C_FITTS_A, C_FITTS_B, C_REACTION, C_PERSIST, C_SCREW_LO, C_SCREW_HI,
  C_SCREW_TORQUE, C_SCREW_PUSH, C_SQUEEZE_RATE, C_VIS_A, C_VIS_C, C_CLIM, C_COORD, C_J,
- C_DOM, C_SLIP_A, N_C) = (0, 1, 4, 7, 9, 11, 12, 13, 16, 22, 23, 24, 25, 26, 27, 28, 29, 30,
-                          31, 32, 33, 34, 35, 36, 37, 38, 39, 40, 41, 42, 43, 44, 45, 46, 49,
-                          50, 51, 52, 53)
+ C_DOM, C_SLIP_A, N_C) = _offsets(1, 3, 3, 2, 2, 1, 1, 3, 6, 1,
+                                  1, 1, 1, 1, 1, 1, 1, 1, 1, 1,
+                                  1, 1, 1, 1, 1, 1, 1, 1,
+                                  1, 1, 1, 1, 1, 3, 1, 1,
+                                  1, 1)
 # integer state (``iv``)
 (I_STEP, I_NSTEPS, I_DONE, I_SCREW_K, I_SCREWS_DONE, I_MODE_SWITCHES, I_LAST_MODE, I_STAGE,
  I_OBJ_PLAN, I_PALM_PLAN, I_CENTER, I_ND_ANCHOR, I_FINAL_GOAL, I_T_SWITCH, I_SLIP_SET,
