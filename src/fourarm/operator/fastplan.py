@@ -24,7 +24,7 @@ from numba import njit
 
 from fourarm.operator import participant as _vp
 from fourarm.params.geometry import SCREW_ANGLES_DEG
-from fourarm.strategies.kernel import MODE_CODES
+from fourarm.strategies.kernel import MODE_CODES, MODE_NAMES
 
 # step kinds and goals (the participant's ``steps`` list as integer pairs)
 KINDS = ("grasp", "carry", "screws", "release", "weigh", "rest")
@@ -72,8 +72,7 @@ P_PALMS, P_OBJ, P_QUAT, P_SCALE, P_XI, P_XID, P_TAU, P_T, P_MODE, N_P = (
 EYE_ROW = 15  # palms (6), object (3), quaternion (4), scale, mode
 PRO_ROW = 30  # xi (10), xi_dot (10), rendered torque (10)
 
-_RAD = {d: math.radians(d) for d in (0.3, 4.0, 8.0, 10.0, 20.0)}
-RAD0_3, RAD4, RAD8, RAD10, RAD20 = (_RAD[d] for d in (0.3, 4.0, 8.0, 10.0, 20.0))
+RAD0_3, RAD4, RAD8, RAD10, RAD20 = (math.radians(d) for d in (0.3, 4.0, 8.0, 10.0, 20.0))
 GRASP_ABOVE = _vp.GRASP_ABOVE_CENTRE_M
 
 
@@ -238,16 +237,12 @@ def unpack(s: PlanState, vp) -> None:
     vp.step, vp.done, vp._tick = int(iv[I_STEP]), bool(iv[I_DONE]), int(iv[I_TICK])
     vp.screw_k, vp.screws_done = int(iv[I_SCREW_K]), int(iv[I_SCREWS_DONE])
     vp.mode_switches = int(iv[I_MODE_SWITCHES])
-    vp._last_mode = _vp_mode_name(int(iv[I_LAST_MODE]))
+    vp._last_mode = MODE_NAMES[int(iv[I_LAST_MODE])]
     vp._grasp_stage = STAGES[int(iv[I_STAGE])]
     vp.squeeze_m, vp.squeeze_yaw = float(fv[V_SQUEEZE]), float(fv[V_SQ_YAW])
     vp.xi_eq = s.xi_eq.copy()
     vp.leg_noise = s.leg_noise.copy()
     vp.hand_force[:], vp.hand_torque[:] = s.hand[:3], s.hand[3:]
-
-
-def _vp_mode_name(code: int) -> str:
-    return next(name for name, c in MODE_CODES.items() if c == code)
 
 
 # ------------------------------------------------------------------ compiled helpers
