@@ -1,7 +1,10 @@
 """The control laws of §2, as pure functions of (command, feedback, parameters).
 
-Equation numbers refer to ``shared/paper/method.md``. Frames: every vector is in the world
-frame (= the right robot's base frame) unless its name says otherwise.
+Equation numbers refer to ``shared/paper/method.md``. Each law is one function, compiled by
+:func:`fourarm.jit.jit` and called by the strategies (``fourarm.strategies``) on every tick, in
+the closed loop as on hardware; the arithmetic is written out so that its order is fixed.
+Frames: every vector is in the world frame (= the right robot's base frame) unless its name
+says otherwise.
 """
 
 from __future__ import annotations
@@ -20,10 +23,12 @@ from fourarm.control.spatial import (
     quat_mul,
     quat_rotate,
 )
+from fourarm.jit import jit
 
 # --------------------------------------------------------------------------- eq. 3
 
 
+@jit
 def damping_direction(prev_e: np.ndarray, xdot_d: np.ndarray, min_speed: float) -> np.ndarray:
     """First eigenvector of D (unit, along the desired velocity).
 
@@ -36,6 +41,7 @@ def damping_direction(prev_e: np.ndarray, xdot_d: np.ndarray, min_speed: float) 
     return xdot_d / n
 
 
+@jit
 def damping_matrix(e: np.ndarray, d1: float, d2: float) -> np.ndarray:
     """D = Q diag(d1, d2, d2) Q^T with Q's first column e (eq. 3).
 
@@ -45,6 +51,7 @@ def damping_matrix(e: np.ndarray, d1: float, d2: float) -> np.ndarray:
     return d2 * np.eye(3) + (d1 - d2) * np.outer(e, e)
 
 
+@jit
 def ds_impedance_force(
     xdot_d: np.ndarray, xdot: np.ndarray, e: np.ndarray, d1: float, d2: float
 ) -> np.ndarray:
@@ -57,6 +64,7 @@ def ds_impedance_force(
 # --------------------------------------------------------------------------- eq. 4 + Appendix B
 
 
+@jit
 def alignment_error(z_o: np.ndarray, z_od: np.ndarray) -> np.ndarray:
     """Axis-angle vector zeta~ of the rotation R~ that aligns z_o with z_o,d (Appendix B).
 
@@ -83,6 +91,7 @@ def alignment_error(z_o: np.ndarray, z_od: np.ndarray) -> np.ndarray:
     return np.array((f * kx, f * ky, f * kz))
 
 
+@jit
 def alignment_angular_velocity(
     quat_wxyz: np.ndarray, zeta: np.ndarray, k_omega: float, clip_rad: float
 ) -> np.ndarray:
@@ -100,6 +109,7 @@ def alignment_angular_velocity(
     return quat_rotate(q, omega_ee)
 
 
+@jit
 def orientation_torque(
     zeta: np.ndarray,
     omega_d: np.ndarray,
@@ -111,6 +121,7 @@ def orientation_torque(
     return k_o * zeta + d_o * (omega_d - omega)
 
 
+@jit
 def orientation_command(
     quat_wxyz: np.ndarray,
     z_od: np.ndarray,
@@ -128,14 +139,10 @@ def orientation_command(
     return orientation_torque(zeta, omega_d, omega, k_o, d_o), omega_d
 
 
-def wrench_to_joint_torques(jacobian_6xn: np.ndarray, wrench: np.ndarray) -> np.ndarray:
-    """tau = J^T W (§2.1), J the geometric Jacobian (linear rows first), W = [F; T]."""
-    return jacobian_6xn.T @ wrench
-
-
 # --------------------------------------------------------------------------- eq. 6
 
 
+@jit
 def platform_torque(
     tau_d: np.ndarray, xi: np.ndarray, xi_dot: np.ndarray, k_m: np.ndarray, d_m: np.ndarray
 ) -> np.ndarray:
@@ -146,6 +153,7 @@ def platform_torque(
 # --------------------------------------------------------------------------- eq. 7, 10, 16
 
 
+@jit
 def linear_ds(gain: np.ndarray, attractor: np.ndarray, x: np.ndarray) -> np.ndarray:
     """Eq. 7 / 16: xdot_d = A (x_d - x), A diagonal (3,)."""
     return gain * (attractor - x)
@@ -154,6 +162,7 @@ def linear_ds(gain: np.ndarray, attractor: np.ndarray, x: np.ndarray) -> np.ndar
 # --------------------------------------------------------------------------- eq. 31
 
 
+@jit
 def smooth_step(x: float, a: float, b: float) -> float:
     """Eq. 31: 0 below a, 1 above b, (1 - cos(pi (x - a)/(b - a)))/2 in between."""
     if x < a:
@@ -163,6 +172,7 @@ def smooth_step(x: float, a: float, b: float) -> float:
     return 0.5 * (1.0 - math.cos(math.pi * (x - a) / (b - a)))
 
 
+@jit
 def modulated_target_forces(
     xdot_d_center: np.ndarray,
     n_left: np.ndarray,
@@ -189,11 +199,13 @@ def modulated_target_forces(
 # --------------------------------------------------------------------------- saturations
 
 
+@jit
 def saturate_speed(xdot_d: np.ndarray, limit: float) -> np.ndarray:
     """Bound ||xdot_d|| (lab code: 0.3 m/s individual, 0.4 m/s coordinated)."""
     return clip_norm(xdot_d, limit)
 
 
+@jit
 def limit_descent(xdot_d: np.ndarray, z: float, z_min: float, dt_s: float) -> np.ndarray:
     """Minimum palm height (lab code: 0.15 m): never command a descent that would cross z_min
     within one control period; at or below z_min, no descent at all."""
@@ -205,6 +217,7 @@ def limit_descent(xdot_d: np.ndarray, z: float, z_min: float, dt_s: float) -> np
     return xdot_d
 
 
+@jit
 def clip_symmetric(v: np.ndarray, limit: np.ndarray) -> np.ndarray:
     """Element-wise clip to [-limit, limit] (reflected-torque and input limits)."""
     return np.minimum(np.maximum(v, -limit), limit)

@@ -1,7 +1,7 @@
 """Small spatial maths on 3-vectors and unit quaternions (``quat_wxyz`` order: w, x, y, z).
 
-Hand-inlined on purpose: ``np.cross`` and friends cost ~10-20 µs on 3-vectors, which would
-eat the whole 200 Hz budget of a strategy tick many times over.
+Compiled with :func:`fourarm.jit.jit` (plain Python under ``NUMBA_DISABLE_JIT=1``); written
+out element by element so that the summation order is fixed and the same in both modes.
 """
 
 from __future__ import annotations
@@ -10,7 +10,10 @@ import math
 
 import numpy as np
 
+from fourarm.jit import jit
 
+
+@jit
 def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """a x b for 3-vectors."""
     a0, a1, a2 = a[0], a[1], a[2]
@@ -18,14 +21,17 @@ def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.array((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0))
 
 
+@jit
 def dot3(a: np.ndarray, b: np.ndarray) -> float:
     return float(a[0] * b[0] + a[1] * b[1] + a[2] * b[2])
 
 
+@jit
 def norm3(a: np.ndarray) -> float:
     return math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
 
 
+@jit
 def quat_mul(p: np.ndarray, q: np.ndarray) -> np.ndarray:
     """Hamilton product p * q (wxyz)."""
     pw, px, py, pz = p[0], p[1], p[2], p[3]
@@ -38,11 +44,13 @@ def quat_mul(p: np.ndarray, q: np.ndarray) -> np.ndarray:
     ))
 
 
+@jit
 def quat_conj(q: np.ndarray) -> np.ndarray:
     """Conjugate = inverse of a unit quaternion."""
     return np.array((q[0], -q[1], -q[2], -q[3]))
 
 
+@jit
 def quat_from_axis_angle(v: np.ndarray) -> np.ndarray:
     """Unit quaternion of the rotation vector v (axis * angle, rad)."""
     th = norm3(v)
@@ -52,6 +60,7 @@ def quat_from_axis_angle(v: np.ndarray) -> np.ndarray:
     return np.array((math.cos(0.5 * th), s * v[0], s * v[1], s * v[2]))
 
 
+@jit
 def quat_to_matrix(q: np.ndarray) -> np.ndarray:
     """Rotation matrix of a unit quaternion (wxyz)."""
     w, x, y, z = q[0], q[1], q[2], q[3]
@@ -62,6 +71,7 @@ def quat_to_matrix(q: np.ndarray) -> np.ndarray:
     ))
 
 
+@jit
 def quat_rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     """R(q) v."""
     w, x, y, z = q[0], q[1], q[2], q[3]
@@ -76,12 +86,14 @@ def quat_rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     ))
 
 
+@jit
 def palm_normal(q: np.ndarray) -> np.ndarray:
     """z_o: the third column of R(q) (the palm normal is the tool frame's z axis)."""
     w, x, y, z = q[0], q[1], q[2], q[3]
     return np.array((2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)))
 
 
+@jit
 def clip_norm(v: np.ndarray, limit: float) -> np.ndarray:
     """v scaled down so that ||v|| <= limit (direction kept)."""
     n = norm3(v)
@@ -90,6 +102,7 @@ def clip_norm(v: np.ndarray, limit: float) -> np.ndarray:
     return v
 
 
+@jit
 def deadzone(x: float, width: float) -> float:
     """Continuous dead zone: 0 inside [-width, width], shifted linear outside."""
     if x > width:

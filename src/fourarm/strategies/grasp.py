@@ -9,28 +9,38 @@ from __future__ import annotations
 
 import numpy as np
 
-
-def normal_forces(palm_force_n: np.ndarray, palm_normal: np.ndarray) -> np.ndarray:
-    """-F_R,m . z_o for both arms (N): positive when the palm presses along its normal."""
-    return -(palm_force_n * palm_normal).sum(axis=1)
+from fourarm.jit import jit
+from fourarm.strategies.state import StrategyState
 
 
-def update_window(
-    window: np.ndarray, count: int, index: int, sample: np.ndarray
-) -> tuple[np.ndarray, int, int, np.ndarray]:
-    """Push one (2,) sample into the (2, n) ring buffer; return (window, count, index, mean).
-
-    The returned mean is 0 for both arms until n samples have been seen.
-    """
-    n = window.shape[1]
-    w = window.copy()
-    w[:, index] = sample
-    count = min(count + 1, n)
-    index = (index + 1) % n
-    mean = w.mean(axis=1) if count >= n else np.zeros(2)
-    return w, count, index, mean
+@jit
+def normal_force(palm_force_n: np.ndarray, palm_normal: np.ndarray) -> float:
+    """-F_R,m . z_o of one arm (N): positive when the palm presses along its normal."""
+    return -(palm_force_n[0] * palm_normal[0] + palm_force_n[1] * palm_normal[1]
+             + palm_force_n[2] * palm_normal[2])
 
 
+@jit
+def push_window(s: StrategyState, force_normal_n: np.ndarray, mean_out: np.ndarray) -> None:
+    """Push one (2,) sample into the ring ``s.window_n``; ``mean_out`` (2,) gets mu_F, 0 for
+    both arms until n samples have been seen."""
+    n = s.window_n.shape[1]
+    index = s.window_index[0]
+    for i in range(2):
+        s.window_n[i, index] = force_normal_n[i]
+    s.window_count[0] = min(s.window_count[0] + 1, n)
+    s.window_index[0] = (index + 1) % n
+    for i in range(2):
+        if s.window_count[0] >= n:
+            acc = 0.0
+            for k in range(n):
+                acc += s.window_n[i, k]
+            mean_out[i] = acc / n
+        else:
+            mean_out[i] = 0.0
+
+
+@jit
 def is_grasped(mean_n: np.ndarray, threshold_n: float) -> bool:
     """Eq. 12: both means >= epsilon_F."""
-    return bool(mean_n[0] >= threshold_n and mean_n[1] >= threshold_n)
+    return mean_n[0] >= threshold_n and mean_n[1] >= threshold_n

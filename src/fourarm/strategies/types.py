@@ -1,4 +1,5 @@
-"""What a strategy reads, remembers and writes.
+"""What the hardware-facing :meth:`SharedControl.step` reads and returns (the compiled tick
+works on the structs of :mod:`fourarm.strategies.state`).
 
 Every per-side array is indexed ``[side]`` with 0 = left, 1 = right (the person's left/right),
 and every vector is in the world frame (= the right robot's base frame, reference-data §1b).
@@ -6,12 +7,9 @@ and every vector is in the world frame (= the right robot's base frame, referenc
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
-
-LEFT, RIGHT = 0, 1
-MODES = ("individual", "coordinated", "released", "fetching")
 
 
 @dataclass(frozen=True)
@@ -66,19 +64,3 @@ class Telemetry:
     distance_norm_m: float  # ||x^D||
     release_distance_m: float  # epsilon_D (nan before the first grasp)
     fetched: tuple  # (bool, bool)
-
-
-@dataclass(frozen=True)
-class StrategyState:
-    """The strategy's memory between ticks (explicit, immutable)."""
-
-    mode: str = "individual"
-    window_n: np.ndarray = field(default_factory=lambda: np.zeros((2, 0)))  # (2, n) forces
-    window_count: int = 0
-    window_index: int = 0
-    damping_dir: np.ndarray = field(
-        default_factory=lambda: np.array(((0.0, -1.0, 0.0), (0.0, 1.0, 0.0))))
-    distance_latched_m: np.ndarray = field(default_factory=lambda: np.zeros(3))  # x_0^D
-    center_offset_m: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    fetched: tuple = (False, False)
-    has_grasped_once: bool = False

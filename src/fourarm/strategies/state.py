@@ -1,0 +1,216 @@
+"""What a strategy is built from, reads, remembers and writes, as named structs.
+
+Every struct is a :class:`typing.NamedTuple` of numbers and numpy arrays, so that the compiled
+tick (numba) and plain Python read the same fields by name. Per-side arrays are indexed
+``[side]`` with 0 = left, 1 = right (the person's left/right); every vector is in the world
+frame (= the right robot's base frame, reference-data §1b).
+
+- :class:`StrategyConstants`: the parameters of one strategy (Appendix B, the lab code) and the
+  tele-functioning matrices built from them; constant during a trial.
+- :class:`StrategyState`: the strategy's memory between ticks (mode, grasp window, damping
+  basis, latched x_0^D and centre offset, fetched feet). Scalars are one-element arrays, so
+  that the tick updates the state in place; :meth:`SharedControl.step` works on a copy.
+- :class:`Sensed`: one tick's sensor readings (arms and platforms).
+- :class:`TickOutput`: everything one tick computes: the command and its telemetry.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from fourarm.control.telefunction import (
+    fetch_map,
+    force_map_coordinated,
+    force_map_uncoordinated,
+    pose_map_coordinated,
+    pose_map_uncoordinated,
+)
+from fourarm.params.model import Params
+
+LEFT, RIGHT = 0, 1
+# modes of Figure 4 (integers in the compiled tick, names in telemetry and logs)
+INDIVIDUAL, COORDINATED, RELEASED, FETCHING = 0, 1, 2, 3
+MODE_NAMES = ("individual", "coordinated", "released", "fetching")
+MODE_CODES = {name: code for code, name in enumerate(MODE_NAMES)}
+MODES = MODE_NAMES
+
+
+class StrategyConstants(NamedTuple):
+    """One strategy's constants (SI units; sources in ``fourarm.params.model``)."""
+
+    force_assistance: bool  # U+F, C+F
+    coordination: bool  # C, C+F
+    dominant_foot: int  # j of eqs. 21-22 (LEFT or RIGHT)
+    latch_center_offset: bool  # reading 8
+    d1_n_s_per_m: float  # damping along the desired velocity (eq. 3)
+    d2_n_s_per_m: float  # damping orthogonal to it
+    orientation_gain_per_s: float  # k_omega of Appendix B
+    orientation_clip_rad: float
+    min_height_m: float
+    speed_limit_individual_m_s: float
+    speed_limit_coordinated_m_s: float
+    damping_basis_min_speed_m_s: float
+    grasp_threshold_n: float  # epsilon_F of eq. 12
+    target_force_individual_n: float  # F_T of eq. 11
+    target_force_coordinated_n: float  # F_T of eq. 20
+    modulation_a_n: float  # a, b of eq. 31 (C+F target forces)
+    modulation_b_n: float
+    min_palm_separation_m: float
+    release_margin_m: float  # epsilon_D = ||x_0^D|| + margin (Figure 4)
+    fetch_tolerance_m: float  # epsilon_x (Figure 4)
+    fetch_cue_limit_n: float  # bound of the eq. 23 cue
+    roll_deadzone_rad: float
+    yaw_deadzone_rad: float
+    self_rotation_limit_rad_s: float
+    squeeze_speed_limit_m_s: float
+    orientation_stiffness: np.ndarray  # (3,) K_o of eq. 4 (N·m/rad)
+    orientation_damping: np.ndarray  # (3,) D_o of eq. 4 (N·m·s/rad)
+    attractor_gain_per_s: np.ndarray  # (3,) A of eq. 7
+    center_gain_per_s: np.ndarray  # (3,) A^C of eq. 16
+    distance_gain_per_s: np.ndarray  # (3,) A^D of eq. 16
+    distance_projection: np.ndarray  # (3,) P of eq. 19 (diagonal)
+    attractor_offset_m: np.ndarray  # (3,) x_o of eq. 8
+    palm_normal_desired: np.ndarray  # (2, 3) z_o,d^L, z_o,d^R
+    platform_stiffness: np.ndarray  # (5,) K_M of eq. 6 (SI)
+    platform_damping: np.ndarray  # (5,) D_M of eq. 6 (SI)
+    haptic_limit: np.ndarray  # (5,) bound of tau_d
+    effort_limit: np.ndarray  # (5,) bound of tau_M,c
+    pose_map_individual: np.ndarray  # (4, 5) Upsilon_p^U of eq. 8
+    pose_map_coordinated: np.ndarray  # (5, 5) Upsilon_p^C of eq. 21
+    force_map_individual: np.ndarray  # (5, 3) Upsilon_F^U of eqs. 9, 13
+    force_map_coordinated: np.ndarray  # (5, 3) Upsilon_F^C of eqs. 22, 25
+    fetch_map: np.ndarray  # (5, 3) Omega_F^C of eq. 23
+    window_ticks: int  # n of eq. 12
+
+
+def strategy_constants(p: Params) -> StrategyConstants:
+    """The constants of ``p.strategy`` from the parameters."""
+    m, a, g, c = p.mapping, p.arm, p.grasp, p.coordination
+    f = np.array
+    return StrategyConstants(
+        force_assistance=bool(p.force_assistance),
+        coordination=bool(p.coordination_assistance),
+        dominant_foot=RIGHT if c.dominant_foot == "right" else LEFT,
+        latch_center_offset=bool(c.latch_center_offset),
+        d1_n_s_per_m=float(a.damping_task_n_s_per_m),
+        d2_n_s_per_m=float(a.damping_orthogonal_n_s_per_m),
+        orientation_gain_per_s=float(a.orientation_gain_k_omega_per_s),
+        orientation_clip_rad=float(a.orientation_error_clip_rad),
+        min_height_m=float(a.min_height_m),
+        speed_limit_individual_m_s=float(a.speed_limit_individual_m_per_s),
+        speed_limit_coordinated_m_s=float(a.speed_limit_coordinated_m_per_s),
+        damping_basis_min_speed_m_s=float(a.damping_basis_min_speed_m_per_s),
+        grasp_threshold_n=float(g.threshold_n),
+        target_force_individual_n=float(g.target_force_uncoordinated_n),
+        target_force_coordinated_n=float(g.target_force_coordinated_n),
+        modulation_a_n=float(g.modulation_a_n),
+        modulation_b_n=float(g.modulation_b_n),
+        min_palm_separation_m=float(g.min_palm_separation_m),
+        release_margin_m=float(c.release_margin_m),
+        fetch_tolerance_m=float(c.fetch_tolerance_m),
+        fetch_cue_limit_n=float(m.fetch_cue_limit_n),
+        roll_deadzone_rad=math.radians(m.roll_deadzone_deg),
+        yaw_deadzone_rad=math.radians(m.yaw_deadzone_deg),
+        self_rotation_limit_rad_s=float(c.self_rotation_limit_rad_s),
+        squeeze_speed_limit_m_s=float(c.squeeze_speed_limit_m_s),
+        orientation_stiffness=f(a.orientation_stiffness_nm_per_rad, dtype=float),
+        orientation_damping=f(a.orientation_damping_nm_s_per_rad, dtype=float),
+        attractor_gain_per_s=f(a.attractor_gain_per_s, dtype=float),
+        center_gain_per_s=f(c.center_gain_per_s, dtype=float),
+        distance_gain_per_s=f(c.distance_gain_per_s, dtype=float),
+        distance_projection=f(c.distance_projection, dtype=float),
+        attractor_offset_m=f(a.attractor_offset_m, dtype=float),
+        palm_normal_desired=f((a.palm_normal_desired_left, a.palm_normal_desired_right),
+                              dtype=float),
+        platform_stiffness=f(p.platform.stiffness_si(), dtype=float),
+        platform_damping=f(p.platform.damping_si(), dtype=float),
+        haptic_limit=f(p.platform.haptic_limit, dtype=float),
+        effort_limit=f(p.platform.effort_limit, dtype=float),
+        pose_map_individual=pose_map_uncoordinated(m),
+        pose_map_coordinated=pose_map_coordinated(m),
+        force_map_individual=force_map_uncoordinated(m, p.feedback_alpha_individual()),
+        force_map_coordinated=force_map_coordinated(m, p.feedback_alpha_coordinated(),
+                                                    c.dominant_foot),
+        fetch_map=fetch_map(m),
+        window_ticks=int(g.window_ticks),
+    )
+
+
+class StrategyState(NamedTuple):
+    """The strategy's memory between ticks."""
+
+    mode: np.ndarray  # (1,) int64: INDIVIDUAL, COORDINATED, RELEASED or FETCHING
+    window_n: np.ndarray  # (2, n) the last n normal forces of each arm (eq. 12), a ring
+    window_count: np.ndarray  # (1,) int64 samples seen, up to n
+    window_index: np.ndarray  # (1,) int64 next slot of the ring
+    damping_dir: np.ndarray  # (2, 3) first eigenvector of D (eq. 3), kept at rest
+    distance_latched_m: np.ndarray  # (3,) x_0^D latched at the grasp (eq. 19)
+    center_offset_m: np.ndarray  # (3,) latched centre offset (reading 8)
+    fetched: np.ndarray  # (2,) bool: each foot has fetched its robot (Figure 4)
+    has_grasped_once: np.ndarray  # (1,) bool
+
+    @property
+    def mode_name(self) -> str:
+        return MODE_NAMES[int(self.mode[0])]
+
+    def copy(self) -> StrategyState:
+        return StrategyState(*(a.copy() for a in self))
+
+
+def initial_state(k: StrategyConstants) -> StrategyState:
+    """Before the first tick: individual control, empty grasp window."""
+    return StrategyState(
+        mode=np.zeros(1, dtype=np.int64), window_n=np.zeros((2, k.window_ticks)),
+        window_count=np.zeros(1, dtype=np.int64), window_index=np.zeros(1, dtype=np.int64),
+        damping_dir=k.palm_normal_desired.copy(), distance_latched_m=np.zeros(3),
+        center_offset_m=np.zeros(3), fetched=np.zeros(2, dtype=np.bool_),
+        has_grasped_once=np.zeros(1, dtype=np.bool_))
+
+
+class Sensed(NamedTuple):
+    """One tick's sensor readings (world frame, SI)."""
+
+    palm_position_m: np.ndarray  # (2, 3)
+    palm_velocity_m_s: np.ndarray  # (2, 3)
+    palm_quat_wxyz: np.ndarray  # (2, 4)
+    palm_angvel_rad_s: np.ndarray  # (2, 3)
+    palm_force_n: np.ndarray  # (2, 3) F_R,m of eq. 1, processed (bias, tool gravity, filter)
+    xi: np.ndarray  # (2, 5) platform coordinates (x, y, pitch, roll, yaw), m and rad
+    xi_dot: np.ndarray  # (2, 5)
+
+
+def empty_sensed() -> Sensed:
+    z = np.zeros
+    return Sensed(z((2, 3)), z((2, 3)), z((2, 4)), z((2, 3)), z((2, 3)), z((2, 5)), z((2, 5)))
+
+
+class TickOutput(NamedTuple):
+    """What one tick writes: the command (first six fields) and its telemetry."""
+
+    palm_velocity_desired_m_s: np.ndarray  # (2, 3) xdot_d after saturation
+    palm_angvel_desired_rad_s: np.ndarray  # (2, 3) omega_d
+    force_control_n: np.ndarray  # (2, 3) F_R,c of eq. 3
+    torque_control_nm: np.ndarray  # (2, 3) T_R,c of eq. 4
+    platform_torque_reflected: np.ndarray  # (2, 5) tau_d, clipped
+    platform_torque_command: np.ndarray  # (2, 5) tau_M,c of eq. 6, within the effort limits
+    force_normal_meas_n: np.ndarray  # (2,) -F_R,m . z_o, positive when pressing
+    force_normal_des_n: np.ndarray  # (2,) F_d of eqs. 11 / 20
+    force_window_mean_n: np.ndarray  # (2,) mu_F of eq. 12
+    attractor_m: np.ndarray  # (2, 3) x_d^i (eq. 8, or x_d^C -/+ x_d^D / 2 when coordinated)
+    palm_normal_desired: np.ndarray  # (2, 3) z_o,d^i
+    self_rotation_rad_s: np.ndarray  # (2,) omega_h^i (coordinated: omega_h . n^i)
+    squeeze_rate_m_s: np.ndarray  # (1,) xdot_h
+    distance_norm_m: np.ndarray  # (1,) ||x^D||
+    release_distance_m: np.ndarray  # (1,) epsilon_D (nan before the first grasp)
+    grasped: np.ndarray  # (1,) bool, eq. 12
+    input_valid: np.ndarray  # (1,) bool: False when the tick held on a bad sample
+
+
+def empty_output() -> TickOutput:
+    z = np.zeros
+    return TickOutput(z((2, 3)), z((2, 3)), z((2, 3)), z((2, 3)), z((2, 5)), z((2, 5)), z(2),
+                      z(2), z(2), z((2, 3)), z((2, 3)), z(2), z(1), z(1), z(1),
+                      np.zeros(1, dtype=np.bool_), np.ones(1, dtype=np.bool_))

@@ -1,0 +1,99 @@
+"""One control tick of a shared-control strategy, written once: the same function runs
+compiled in the closed loop (``fourarm.sim.loop``) and behind the hardware-facing
+:meth:`fourarm.strategies.SharedControl.step`, and as plain Python under
+``NUMBA_DISABLE_JIT=1``.
+
+The stages, each in its module: grasp detection (eq. 12, ``grasp``), the mode machine
+(Figure 4, ``modes``), the desired dynamics of individual control (eqs. 7-13, 23,
+``individual``) or coordinated control (eqs. 14-25, ``coordinated``), the arm command (eqs. 3-4,
+``arm``) and the haptic rendering (eqs. 6, 9, 13, 22-25, ``haptics``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from fourarm.control.spatial import palm_normal
+from fourarm.jit import jit
+from fourarm.strategies import arm, coordinated, grasp, haptics, individual, modes
+from fourarm.strategies.state import (
+    COORDINATED,
+    FETCHING,
+    RELEASED,
+    Sensed,
+    StrategyConstants,
+    StrategyState,
+    TickOutput,
+)
+
+QUAT_NORM_TOLERANCE = 2e-3  # |q|^2 - 1 beyond which a palm quaternion is not a rotation
+
+
+@jit
+def inputs_valid(x: Sensed, dt_s: float) -> bool:
+    """Every reading finite and both palm quaternions unit (within QUAT_NORM_TOLERANCE)."""
+    acc = dt_s
+    for i in range(2):
+        for r in range(3):
+            acc += (x.palm_position_m[i, r] + x.palm_velocity_m_s[i, r]
+                    + x.palm_angvel_rad_s[i, r] + x.palm_force_n[i, r])
+        q = x.palm_quat_wxyz[i]
+        n2 = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]
+        acc += n2
+        if abs(n2 - 1.0) > QUAT_NORM_TOLERANCE:
+            return False
+        for r in range(5):
+            acc += x.xi[i, r] + x.xi_dot[i, r]
+    return math.isfinite(acc)
+
+
+@jit
+def tick(k: StrategyConstants, s: StrategyState, x: Sensed, dt_s: float,
+         out: TickOutput) -> None:
+    """One tick: updates the state ``s`` in place and writes ``out``. On a non-finite reading
+    or a non-unit quaternion it holds (:func:`fourarm.strategies.arm.hold`) and ``s`` is
+    unchanged."""
+    if not inputs_valid(x, dt_s):
+        arm.hold(k, x, out)
+        return
+    out.input_valid[0] = True
+    palm_normals = np.empty((2, 3))
+    for i in range(2):  # eq. 12 on the measured normal forces
+        palm_normals[i] = palm_normal(x.palm_quat_wxyz[i])
+        out.force_normal_meas_n[i] = grasp.normal_force(x.palm_force_n[i], palm_normals[i])
+    grasp.push_window(s, out.force_normal_meas_n, out.force_window_mean_n)
+    grasped = grasp.is_grasped(out.force_window_mean_n, k.grasp_threshold_n)
+    out.grasped[0] = grasped
+    attractors = np.empty((2, 3))
+    omega_h = np.empty(2)
+    for i in range(2):  # eq. 8 for both feet
+        omega_h[i] = individual.foot_attractor(k, x.xi[i], attractors[i])
+    distance = np.empty(3)
+    for r in range(3):
+        distance[r] = x.palm_position_m[1, r] - x.palm_position_m[0, r]  # x^D, eq. 14
+    distance_norm = math.sqrt(distance[0] ** 2 + distance[1] ** 2 + distance[2] ** 2)
+    if k.coordination:
+        modes.transition(k, s, x, grasped, distance, distance_norm, attractors)
+    v_d = np.zeros((2, 3))
+    w_h = np.zeros((2, 3))
+    squeeze = 0.0
+    mode = s.mode[0]
+    if mode == COORDINATED or mode == RELEASED:
+        speed_limit = k.speed_limit_coordinated_m_s
+        squeeze = coordinated.coordinated(k, s, x, grasped, distance, v_d, w_h, out)
+    elif mode == FETCHING:
+        speed_limit = k.speed_limit_individual_m_s
+        individual.fetching(k, s, x, attractors, omega_h, palm_normals, v_d, w_h, out)
+    else:
+        speed_limit = k.speed_limit_individual_m_s
+        individual.individual(k, x, grasped, attractors, omega_h, palm_normals, distance,
+                              v_d, w_h, out)
+    for i in range(2):
+        arm.arm_command(k, s, x, i, v_d[i], w_h[i], speed_limit, dt_s, out)
+    haptics.platform_command(k, x, out)
+    out.squeeze_rate_m_s[0] = squeeze
+    out.distance_norm_m[0] = distance_norm
+    out.release_distance_m[0] = (modes.release_distance(k, s) if s.has_grasped_once[0]
+                                 else np.nan)
