@@ -8,7 +8,7 @@ import pytest
 
 from fourarm.cli import main
 from fourarm.params import load_params
-from fourarm.sim.trial import run_trial
+from fourarm.trial.run import run_trial
 
 
 @pytest.mark.slow
@@ -85,7 +85,7 @@ def test_rerun_recording_is_written(tmp_path):
 
 
 def test_min_max_envelope_keeps_every_extreme():
-    from fourarm.sim.trial import min_max_envelope
+    from fourarm.trial.files import min_max_envelope
 
     rng = np.random.default_rng(3)
     t = np.arange(20000) * 0.005
@@ -112,7 +112,7 @@ def test_trial_files_do_not_import_pandas(tmp_path):
     code = (
         "import sys; from pathlib import Path\n"
         "from fourarm.params import load_params\n"
-        "from fourarm.sim.trial import run_trial_to_dir\n"
+        "from fourarm.trial.run import run_trial_to_dir\n"
         f"run_trial_to_dir(load_params(strategy='U+F'), Path({str(tmp_path)!r}) / 't', "
         "max_time_s=0.5)\n"
         "print('pandas' in sys.modules)\n")

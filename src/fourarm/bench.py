@@ -194,7 +194,7 @@ def _trial_against_physics(p, d: Path, k: int, max_time_s: float) -> dict:
     import copy
 
     from fourarm.sim import fastloop
-    from fourarm.sim.trial import run_trial_to_dir
+    from fourarm.trial.run import run_trial_to_dir
 
     cap: dict = {}
 
@@ -239,7 +239,7 @@ def bench_trial(max_time_s: float, repeats: int = 3) -> dict:
     interference from other load, as ``timeit`` does), ``*_runs`` list every pair's ratio."""
     p = load_params(strategy="U+F")
     with tempfile.TemporaryDirectory() as d:
-        from fourarm.sim.trial import run_trial_to_dir
+        from fourarm.trial.run import run_trial_to_dir
 
         # warm-up as a study worker is after its first trial: imports, the IK solve of the
         # rest pose, compiled code loaded

@@ -50,7 +50,7 @@ def cmd_params(args) -> int:
 
 
 def cmd_run(args) -> int:
-    from fourarm.sim.trial import run_trial_to_dir
+    from fourarm.trial.run import run_trial_to_dir
 
     p = load_params(args.config, args.strategy)
     out = Path(args.out or f"out/run_{p.strategy}_seed{args.seed}")
@@ -64,7 +64,7 @@ def cmd_run(args) -> int:
 
 
 def cmd_demo(args) -> int:
-    from fourarm.sim.trial import run_demo
+    from fourarm.trial.run import run_demo
 
     run_demo(Path(args.out), seed=args.seed, max_time_s=args.max_time_s,
              progress=not args.quiet)

@@ -20,21 +20,18 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
-from fourarm.operator import participant as _vp
+from fourarm.jit import jit
 from fourarm.params.geometry import SCREW_ANGLES_DEG
-from fourarm.strategies.kernel import MODE_CODES, MODE_NAMES
+from fourarm.percept import MODE_NAMES, P_MODE, P_PALMS, P_T, P_XI
 
 # step kinds and goals (the participant's ``steps`` list as integer pairs)
 KINDS = ("grasp", "carry", "screws", "release", "weigh", "rest")
 ARGS = (None, "start", "here", "front", "scale_above", "scale", "final_above", "final")
 K_GRASP, K_CARRY, K_SCREWS, K_RELEASE, K_WEIGH, K_REST = range(6)
 A_NONE, A_START, A_HERE, A_FRONT, A_SCALE_ABOVE, A_SCALE, A_FINAL_ABOVE, A_FINAL = range(8)
-M_INDIVIDUAL = MODE_CODES["individual"]
-M_COORDINATED = MODE_CODES["coordinated"]
-M_RELEASED = MODE_CODES["released"]
-M_FETCHING = MODE_CODES["fetching"]
+M_INDIVIDUAL, M_COORDINATED, M_RELEASED, M_FETCHING = (
+    MODE_NAMES.index(m) for m in ("individual", "coordinated", "released", "fetching"))
 STAGES = ("approach", "touch", "squeeze")
 S_APPROACH, S_TOUCH, S_SQUEEZE = range(3)
 
@@ -65,15 +62,15 @@ def _offsets(*sizes: int) -> tuple[int, ...]:
  V_SCREW_LEFT, V_T_SWITCH, V_STAGE_T0, V_EXTENT, N_V) = range(13)
 # plan rows (``obj_plan``, ``palm_plan[i]``): x0 (3), xf (3), t0, duration
 P_X0, P_XF, P_T0, P_DUR, N_PLAN = 0, 3, 6, 7, 8
-# the percept buffer: what the compiled loop writes after each call
-# (``fourarm.sim.fastloop._write_percept``) and the planner reads
-P_PALMS, P_OBJ, P_QUAT, P_SCALE, P_XI, P_XID, P_TAU, P_T, P_MODE, N_P = (
-    0, 6, 9, 13, 14, 24, 34, 44, 45, 46)
 EYE_ROW = 15  # palms (6), object (3), quaternion (4), scale, mode
 PRO_ROW = 30  # xi (10), xi_dot (10), rendered torque (10)
 
 RAD0_3, RAD4, RAD8, RAD10, RAD20 = (math.radians(d) for d in (0.3, 4.0, 8.0, 10.0, 20.0))
-GRASP_ABOVE = _vp.GRASP_ABOVE_CENTRE_M
+GRASP_ABOVE = 0.015  # palms a little above the object's centre: edges clear supports (m)
+SLIP_FILTER_S = 0.0975  # time constant of the seen-slip low-pass (0.05 per 5 ms step)
+VISUAL_NOISE_M = 0.001  # std of the seen positions' slowly varying error
+VISUAL_NOISE_CORRELATION_S = 0.2  # its AR(1) correlation time
+SLIP_WINDOW_S = 0.5  # the seen slip rate is measured over this window
 
 
 class PlanState(NamedTuple):
@@ -104,145 +101,75 @@ class PlanState(NamedTuple):
     hand: np.ndarray  # (6,) hand force (N) and torque (N·m) on the object, world frame
 
 
-# ------------------------------------------------------------------ packing
+# ------------------------------------------------------------------ construction
+
+STEPS = (("grasp", "start"), ("carry", "front"), ("screws", None), ("carry", "scale_above"),
+         ("carry", "scale"), ("release", None), ("weigh", None), ("grasp", "here"),
+         ("carry", "final_above"), ("carry", "final"), ("release", None), ("rest", None))
+SQUEEZE_START_M = 0.02  # how far inside the object's faces the palms aim at first
 
 
-def can_compile(vp) -> bool:
-    """Whether this module computes ``vp``'s planning layer: a plain
-    :class:`~fourarm.operator.participant.VirtualParticipant` (a subclass may override any
-    part of the model, which the compiled copy would silently ignore), no method replaced on
-    the instance, and a task plan of known steps."""
-    from fourarm.operator.participant import VirtualParticipant
-
-    return (type(vp) is VirtualParticipant
-            and not any(callable(v) for v in vars(vp).values())
-            and all(k in KINDS and a in ARGS for k, a in vp.steps))
+def _ring_rows(delay_s: float, dt_s: float) -> int:
+    """Rows of the ring of a pure delay of ``delay_s`` sampled every ``dt_s``."""
+    return max(0, int(round(delay_s / dt_s))) + 1
 
 
+def new_plan_state(pp, trained, plan_every: int, max_plans: int) -> PlanState:
+    """The planning layer of a participant ``pp`` (:class:`ParticipantParams`) trained on the
+    strategy ``trained`` (:class:`~fourarm.params.Params`), before its first update; room
+    for the steps a trial of ``max_plans`` updates can insert (at most two per update)."""
+    from fourarm.control.telefunction import pose_map_coordinated, pose_map_uncoordinated
+    from fourarm.params.geometry import SCALE_HALF_M
 
-def _ring(line, width: int, row) -> tuple[np.ndarray, int]:
-    """A DelayLine as (ring, count): its items in order from slot 0."""
-    ring = np.zeros((line.n + 1, width))
-    for k, item in enumerate(line.buffer):
-        ring[k] = row(item)
-    return ring, len(line.buffer)
-
-
-def pack(vp, hand: np.ndarray, max_plans: int) -> PlanState:
-    """The state of ``vp`` (a :class:`~fourarm.operator.participant.VirtualParticipant`) as a
-    :class:`PlanState`; ``hand`` (6,) is the array the compiled loop applies; room for the
-    steps a trial of ``max_plans`` planning updates can insert (at most two per update)."""
+    dt = plan_every * trained.timing.control_dt_s
+    m, sim = trained.mapping, trained.sim
+    Yu, Yc = pose_map_uncoordinated(m), pose_map_coordinated(m)
+    xo = np.array(trained.arm.attractor_offset_m, dtype=float)
+    half = 0.5 * sim.rest_palm_separation_m
     c = np.zeros(N_C)
-    c[C_DT] = vp.dt
-    c[C_H:C_H + 3] = vp.h
-    c[C_FRONT:C_FRONT + 3] = vp.front
-    c[C_SCALE_XY:C_SCALE_XY + 2] = vp.scale_xy
-    c[C_FINAL_XY:C_FINAL_XY + 2] = vp.final_xy
-    c[C_TABLE_Z], c[C_SCALE_TOP] = vp.table_z, vp.scale_top
-    c[C_XO:C_XO + 3] = vp._xo
-    c[C_REST:C_REST + 6] = vp.rest.ravel()
-    c[C_MIN_Z] = vp.min_z
-    c[C_YU10], c[C_YU01], c[C_YU22], c[C_YU33] = (vp.Yu[1, 0], vp.Yu[0, 1], vp.Yu[2, 2],
-                                                  vp.Yu[3, 3])
-    c[C_YC01], c[C_YC10], c[C_YC22], c[C_YC34] = (vp.Yc[0, 1], vp.Yc[1, 0], vp.Yc[2, 2],
-                                                  vp.Yc[3, 4])
-    c[C_ROLL_DZ], c[C_YAW_DZ], c[C_YAW_LIM] = vp.roll_dz, vp.yaw_dz, vp.yaw_lim
-    pp = vp.pp
+    c[C_DT] = dt
+    c[C_H:C_H + 3] = sim.object_half_size_m
+    c[C_FRONT:C_FRONT + 3] = sim.front_position_m
+    c[C_SCALE_XY:C_SCALE_XY + 2] = sim.scale_xy_m
+    c[C_FINAL_XY:C_FINAL_XY + 2] = sim.final_xy_m
+    c[C_TABLE_Z] = sim.table_height_m
+    c[C_SCALE_TOP] = sim.table_height_m + 2 * SCALE_HALF_M[2]
+    c[C_XO:C_XO + 3] = xo
+    c[C_REST:C_REST + 6] = np.array((xo + (0, half, 0), xo - (0, half, 0))).ravel()
+    c[C_MIN_Z] = trained.arm.min_height_m
+    c[C_YU10], c[C_YU01], c[C_YU22], c[C_YU33] = Yu[1, 0], Yu[0, 1], Yu[2, 2], Yu[3, 3]
+    c[C_YC01], c[C_YC10], c[C_YC22], c[C_YC34] = Yc[0, 1], Yc[1, 0], Yc[2, 2], Yc[3, 4]
+    c[C_ROLL_DZ] = math.radians(m.roll_deadzone_deg)
+    c[C_YAW_DZ] = math.radians(m.yaw_deadzone_deg)
+    c[C_YAW_LIM] = math.radians(pp.yaw_range_deg)
     c[C_SKILL], c[C_FITTS_A], c[C_FITTS_B] = pp.skill, pp.fitts_a_s, pp.fitts_b_s_per_bit
     c[C_REACTION], c[C_PERSIST] = pp.reaction_time_s, pp.persistence_s
     c[C_SCREW_LO], c[C_SCREW_HI] = pp.screw_time_s
     c[C_SCREW_TORQUE], c[C_SCREW_PUSH] = pp.screw_torque_nm, pp.screw_push_n
-    c[C_SQUEEZE_RATE] = vp.p.mapping.robot_range_squeeze_m_s
-    c[C_VIS_A], c[C_VIS_C] = vp._vis_ar
-    c[C_CLIM:C_CLIM + 3] = vp._centre_lim
-    c[C_COORD], c[C_J], c[C_DOM] = float(vp.coordinates_after_grasp), vp.j, vp.dom
-    c[C_SLIP_A] = 1.0 - math.exp(-vp.dt / _vp.SLIP_FILTER_S)  # as _update_slip computes it
-
-    steps = np.zeros((len(vp.steps) + 2 * max_plans + 2, 2), dtype=np.int64)
-    for k, (kind, arg) in enumerate(vp.steps):
+    c[C_SQUEEZE_RATE] = m.robot_range_squeeze_m_s
+    a = math.exp(-dt / VISUAL_NOISE_CORRELATION_S)
+    c[C_VIS_A], c[C_VIS_C] = a, math.sqrt(1 - a * a) * VISUAL_NOISE_M
+    c[C_CLIM:C_CLIM + 3] = (np.array(trained.platform.joint_limit) * 0.9)[:3]
+    c[C_COORD] = float(trained.coordination_assistance)
+    c[C_J] = 1.0 if trained.coordination.dominant_foot == "right" else 0.0
+    c[C_DOM] = 1.0 if pp.dominant_leg == "right" else 0.0
+    c[C_SLIP_A] = 1.0 - math.exp(-dt / SLIP_FILTER_S)
+    steps = np.zeros((len(STEPS) + 2 * max_plans + 2, 2), dtype=np.int64)
+    for k, (kind, arg) in enumerate(STEPS):
         steps[k] = KINDS.index(kind), ARGS.index(arg)
     iv = np.zeros(N_I, dtype=np.int64)
-    iv[I_STEP], iv[I_NSTEPS], iv[I_DONE] = vp.step, len(vp.steps), int(vp.done)
-    iv[I_SCREW_K], iv[I_SCREWS_DONE] = vp.screw_k, vp.screws_done
-    iv[I_MODE_SWITCHES], iv[I_LAST_MODE] = vp.mode_switches, MODE_CODES[vp._last_mode]
-    iv[I_STAGE] = STAGES.index(vp._grasp_stage)
-    iv[I_TICK] = vp._tick
+    iv[I_NSTEPS] = len(STEPS)
     fv = np.zeros(N_V)
-    fv[V_STEP_T0], fv[V_WAIT] = vp.step_t0, vp.wait_until
-    fv[V_SQUEEZE], fv[V_SQ_YAW] = vp.squeeze_m, vp.squeeze_yaw
-    fv[V_SLIP_RATE], fv[V_STABLE], fv[V_CONTACT] = vp.slip_rate, vp.stable_s, vp.contact_s
-    fv[V_SCREW_LEFT], fv[V_STAGE_T0], fv[V_EXTENT] = (vp.screw_left_s, vp._stage_t0,
-                                                      vp._extent_y)
-
-    def plan_row(pl):
-        return np.concatenate((pl.x0, pl.xf, (pl.t0, pl.duration)))
-
-    obj_plan = np.zeros(N_PLAN)
-    if vp.obj_plan is not None:
-        obj_plan[:] = plan_row(vp.obj_plan)
-        iv[I_OBJ_PLAN] = 1
-    palm_plan = np.zeros((2, N_PLAN))
-    if vp.palm_plan[0] is not None:
-        palm_plan[:] = [plan_row(pl) for pl in vp.palm_plan]
-        iv[I_PALM_PLAN] = 1
-    final_goal = np.zeros(3)
-    if getattr(vp, "_final_goal", None) is not None:
-        final_goal[:] = vp._final_goal
-        iv[I_FINAL_GOAL] = 1
-    center, center0, obj0, nd_anchor = np.zeros(5), np.zeros(5), np.zeros(3), np.zeros(5)
-    if vp.center_xi is not None:
-        center[:], center0[:], obj0[:] = vp.center_xi, vp._center_xi0, vp._obj0
-        iv[I_CENTER] = 1
-    if vp.nd_anchor is not None:
-        nd_anchor[:] = vp.nd_anchor[0]
-        iv[I_ND_ANCHOR] = 1
-    if vp.t_switch is not None:
-        fv[V_T_SWITCH], iv[I_T_SWITCH] = vp.t_switch, 1
-    if vp.slip_rel is not None:
-        fv[V_SLIP_REL], iv[I_SLIP_SET] = vp.slip_rel, 1
-
-    eye, iv[I_EYE_N] = _ring(vp.eye, EYE_ROW, lambda s: np.concatenate(
-        (np.ravel(s[0]), s[1], s[2], (s[3], MODE_CODES[s[4]]))))
-    proprio, iv[I_PRO_N] = _ring(vp.proprio, PRO_ROW, lambda s: np.concatenate(
-        [np.ravel(a) for a in s]))
-    lag, iv[I_LAG_N] = _ring(vp.lag, 3, np.asarray)
-    slip, iv[I_SLIP_N] = _ring(vp.slip_hist, 1, lambda s: (s,))
-    return PlanState(c, iv, fv, steps, obj_plan, palm_plan, final_goal, vp._anchor.copy(),
-                     vp._via.copy(), vp.correction.copy(), vp.vis_err.copy(), center, center0,
-                     obj0, nd_anchor, eye, proprio, lag, slip,
-                     np.radians(np.array(SCREW_ANGLES_DEG, dtype=float)),
-                     vp.xi_eq.copy(), np.array(vp.leg_noise, dtype=float), hand)
-
-
-def percept_buffer(pc) -> np.ndarray:
-    """A :class:`fourarm.sim.loop.Percept` as the percept buffer (``P_*`` layout)."""
-    b = np.empty(N_P)
-    b[P_PALMS:P_OBJ] = np.ravel(pc.palm_position_m)
-    b[P_OBJ:P_QUAT] = pc.object_position_m
-    b[P_QUAT:P_SCALE] = pc.object_quat_wxyz
-    b[P_SCALE] = pc.scale_kg
-    b[P_XI:P_XID] = np.ravel(pc.xi)
-    b[P_XID:P_TAU] = np.ravel(pc.xi_dot)
-    b[P_TAU:P_T] = np.ravel(pc.tau_rendered)
-    b[P_T] = pc.t_s
-    b[P_MODE] = MODE_CODES[pc.mode]
-    return b
-
-
-def unpack(s: PlanState, vp) -> None:
-    """Write the participant's visible state back: task step and plan, counts, squeeze, the
-    equilibrium command, the hands' wrench and the tick count (the rest stays in ``s``)."""
-    iv, fv = s.iv, s.fv
-    vp.steps = [(KINDS[k], ARGS[a]) for k, a in s.steps[:iv[I_NSTEPS]]]
-    vp.step, vp.done, vp._tick = int(iv[I_STEP]), bool(iv[I_DONE]), int(iv[I_TICK])
-    vp.screw_k, vp.screws_done = int(iv[I_SCREW_K]), int(iv[I_SCREWS_DONE])
-    vp.mode_switches = int(iv[I_MODE_SWITCHES])
-    vp._last_mode = MODE_NAMES[int(iv[I_LAST_MODE])]
-    vp._grasp_stage = STAGES[int(iv[I_STAGE])]
-    vp.squeeze_m, vp.squeeze_yaw = float(fv[V_SQUEEZE]), float(fv[V_SQ_YAW])
-    vp.xi_eq = s.xi_eq.copy()
-    vp.leg_noise = s.leg_noise.copy()
-    vp.hand_force[:], vp.hand_torque[:] = s.hand[:3], s.hand[3:]
+    fv[V_SQUEEZE] = SQUEEZE_START_M
+    fv[V_EXTENT] = sim.object_half_size_m[1]
+    z = np.zeros
+    return PlanState(
+        c, iv, fv, steps, z(N_PLAN), z((2, N_PLAN)), z(3), z(3), z((2, 3)), z((2, 3)), z((3, 3)),
+        z(5), z(5), z(3), z(5), z((_ring_rows(pp.visual_delay_s, dt), EYE_ROW)),
+        z((_ring_rows(pp.proprio_delay_s, dt), PRO_ROW)),
+        z((_ring_rows(pp.bipedal_lag_s, dt), 3)), z((_ring_rows(SLIP_WINDOW_S, dt), 1)),
+        np.radians(np.array(SCREW_ANGLES_DEG, dtype=float)), z((2, 5)),
+        z((plan_every, 2, 2, 5)), z(6))
 
 
 # ------------------------------------------------------------------ compiled helpers
@@ -252,33 +179,33 @@ def unpack(s: PlanState, vp) -> None:
 # expression afresh at every place it appears, which made the first compile slow.
 
 
-@njit(cache=True)
+@jit
 def _copy1(dst, src):
     for r in range(dst.shape[0]):
         dst[r] = src[r]
 
 
-@njit(cache=True)
+@jit
 def _copy2(dst, src):
     for i in range(dst.shape[0]):
         for r in range(dst.shape[1]):
             dst[i, r] = src[i, r]
 
 
-@njit(cache=True)
+@jit
 def _fill1(dst, value):
     for r in range(dst.shape[0]):
         dst[r] = value
 
 
-@njit(cache=True)
+@jit
 def _fill2(dst, value):
     for i in range(dst.shape[0]):
         for r in range(dst.shape[1]):
             dst[i, r] = value
 
 
-@njit(cache=True)
+@jit
 def _push(ring, iv, counter, values):
     """``DelayLine.push``: store ``values`` (1-D), return the ring row of the delayed value."""
     n = iv[counter]
@@ -289,12 +216,12 @@ def _push(ring, iv, counter, values):
     return oldest % cap
 
 
-@njit(cache=True)
+@jit
 def _norm3(a0, a1, a2):
     return math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
 
 
-@njit(cache=True)
+@jit
 def _mj_fraction(t0, dur, t):
     """Minimum-jerk fraction s(tau), tau = (t - t0) / dur clamped to [0, 1]: a move from x0
     to xf is at x0 + (xf - x0) s (``motor.minimum_jerk``, ``_Plan.at``)."""
@@ -302,7 +229,7 @@ def _mj_fraction(t0, dur, t):
     return math.pow(tau, 3.0) * (10 - 15 * tau + 6 * tau * tau)
 
 
-@njit(cache=True)
+@jit
 def _plan_at(pl, t, out):
     """``_Plan.at`` of a plan row into ``out`` (3,)."""
     if pl[P_DUR] <= 0:
@@ -314,7 +241,7 @@ def _plan_at(pl, t, out):
         out[r] = pl[P_X0 + r] + (pl[P_XF + r] - pl[P_X0 + r]) * s
 
 
-@njit(cache=True)
+@jit
 def _plan_set(pl, x0, xf, t0, dur):
     for r in range(3):
         pl[P_X0 + r] = x0[r]
@@ -323,24 +250,24 @@ def _plan_set(pl, x0, xf, t0, dur):
     pl[P_DUR] = dur
 
 
-@njit(cache=True)
+@jit
 def _plan_done(pl, t):
     return t >= pl[P_T0] + pl[P_DUR]
 
 
-@njit(cache=True)
+@jit
 def _move_time(c, distance):
     """``VirtualParticipant._move_time``: twice Fitts' time for a 2 cm target."""
     return (c[C_FITTS_A] + c[C_FITTS_B] * math.log2(abs(distance) / 0.02 + 1.0)) * 2.0
 
 
-@njit(cache=True)
+@jit
 def _kind(s):
     k = min(s.iv[I_STEP], s.iv[I_NSTEPS] - 1)
     return s.steps[k, 0], s.steps[k, 1]
 
 
-@njit(cache=True)
+@jit
 def _insert_step(s, kind, arg):
     """``steps.insert(step, (kind, arg))``."""
     n, at = s.iv[I_NSTEPS], s.iv[I_STEP]
@@ -352,7 +279,7 @@ def _insert_step(s, kind, arg):
     s.iv[I_NSTEPS] = n + 1
 
 
-@njit(cache=True)
+@jit
 def _advance(s, t):
     """``VirtualParticipant._advance``: the next sub-task."""
     _fill2(s.correction, 0.0)
@@ -368,19 +295,19 @@ def _advance(s, t):
         s.iv[I_DONE] = 1
 
 
-@njit(cache=True)
+@jit
 def _gaps(s, palms, obj):
     ext = s.fv[V_EXTENT]
     return palms[0, 1] - (obj[1] + ext), (obj[1] - ext) - palms[1, 1]
 
 
-@njit(cache=True)
+@jit
 def _lost(s, palms, obj):
     gl, gr = _gaps(s, palms, obj)
     return gl > 0.03 or gr > 0.03 or obj[2] - (palms[0, 2] + palms[1, 2]) / 2 < -0.06
 
 
-@njit(cache=True)
+@jit
 def _grip_targets(s, centre, out):
     g = s.c[C_H + 1] - s.fv[V_SQUEEZE]
     for r in range(3):
@@ -390,7 +317,7 @@ def _grip_targets(s, centre, out):
     out[1, 1] = centre[1] - g
 
 
-@njit(cache=True)
+@jit
 def _hold_targets(s, palms, out):
     if s.iv[I_OBJ_PLAN] == 0:
         _copy2(out, palms)
@@ -398,7 +325,7 @@ def _hold_targets(s, palms, out):
         _grip_targets(s, s.obj_plan[P_XF:P_XF + 3], out)
 
 
-@njit(cache=True)
+@jit
 def _goal(s, arg, obj, out):
     c = s.c
     if arg == A_FRONT:
@@ -415,7 +342,7 @@ def _goal(s, arg, obj, out):
         _copy1(out, obj)
 
 
-@njit(cache=True)
+@jit
 def _update_slip(s, palms, obj):
     """``VirtualParticipant._update_slip``."""
     fv, iv = s.fv, s.iv
@@ -426,7 +353,7 @@ def _update_slip(s, palms, obj):
     else:
         fv[V_SLIP_REL] = fv[V_SLIP_REL] + s.c[C_SLIP_A] * (rel - fv[V_SLIP_REL])
     row = _push(s.slip, iv, I_SLIP_N, fv[V_SLIP_REL:V_SLIP_REL + 1])
-    fv[V_SLIP_RATE] = (fv[V_SLIP_REL] - s.slip[row, 0]) / 0.5
+    fv[V_SLIP_RATE] = (fv[V_SLIP_REL] - s.slip[row, 0]) / SLIP_WINDOW_S
     kind = _kind(s)[0]
     holding = (kind == K_CARRY or kind == K_SCREWS) and iv[I_OBJ_PLAN] == 1
     dt, lim = s.c[C_DT], 1.5 * s.c[C_YAW_LIM]
@@ -441,7 +368,7 @@ def _update_slip(s, palms, obj):
 # ------------------------------------------------------------------ the sub-tasks
 
 
-@njit(cache=True)
+@jit
 def _do_grasp(s, t, palms, obj, coordinated, mode, felt_l, felt_r, targets):
     """``VirtualParticipant._do_grasp``."""
     c, iv, fv = s.c, s.iv, s.fv
@@ -508,7 +435,7 @@ def _do_grasp(s, t, palms, obj, coordinated, mode, felt_l, felt_r, targets):
         fv[V_SQUEEZE] = min(fv[V_SQUEEZE] + 0.03 * dt, 0.12)
 
 
-@njit(cache=True)
+@jit
 def _do_carry(s, t, palms, obj, arg, targets):
     """``VirtualParticipant._do_carry``."""
     iv, fv = s.iv, s.fv
@@ -555,7 +482,7 @@ def _do_carry(s, t, palms, obj, arg, targets):
     _grip_targets(s, target, targets)
 
 
-@njit(cache=True)
+@jit
 def _do_screws(s, rng, t, palms, obj, quat, targets):
     """``VirtualParticipant._do_screws``; returns the roll rate (rad/s)."""
     c, iv, fv = s.c, s.iv, s.fv
@@ -597,7 +524,7 @@ def _do_screws(s, rng, t, palms, obj, quat, targets):
     return 0.0
 
 
-@njit(cache=True)
+@jit
 def _do_release(s, t, palms, obj, mode, targets):
     """``VirtualParticipant._do_release``; returns whether to open the grasp (coordinated)."""
     c = s.c
@@ -622,14 +549,14 @@ def _do_release(s, t, palms, obj, mode, targets):
 # ------------------------------------------------------------------ the feet
 
 
-@njit(cache=True)
+@jit
 def _roll_for(c, rate):
     if rate == 0.0:
         return 0.0
     return math.copysign(c[C_ROLL_DZ] + abs(rate) / c[C_YU33], rate)
 
 
-@njit(cache=True)
+@jit
 def _feet_for_attractors(c, targets, xi):
     for i in range(2):
         xi[i, 0] = (targets[i, 1] - c[C_XO + 1]) / c[C_YU10]
@@ -639,12 +566,12 @@ def _feet_for_attractors(c, targets, xi):
         xi[i, 4] = 0.0
 
 
-@njit(cache=True)
+@jit
 def _sign(v):
     return 1.0 if v > 0 else (-1.0 if v < 0 else 0.0)
 
 
-@njit(cache=True)
+@jit
 def _equilibrium(s, t, targets, palms, obj, coordinated, mode, roll_rate, open_grasp, pro):
     """``VirtualParticipant._equilibrium``: the feet's equilibrium poses into ``s.xi_eq``."""
     c, iv, fv = s.c, s.iv, s.fv
@@ -753,7 +680,7 @@ def _equilibrium(s, t, targets, palms, obj, coordinated, mode, roll_rate, open_g
 # ------------------------------------------------------------------ one update
 
 
-@njit(cache=True)
+@jit
 def plan(s, pbuf, rng, leg_rng):
     """``VirtualParticipant.plan`` on the percept buffer ``pbuf``: updates ``s.xi_eq``,
     ``s.hand`` and ``s.leg_noise``, draws from ``rng`` (vision, screws) and ``leg_rng``."""

@@ -15,9 +15,11 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
+
+from fourarm.jit import jit
 
 
 def minimum_jerk(x0, xf, t_s: float, duration_s: float):
@@ -39,15 +41,13 @@ def fitts_time(amplitude: float, width: float, a_s: float, b_s_per_bit: float) -
     return a_s + b_s_per_bit * math.log2(abs(amplitude) / width + 1.0)
 
 
-def signal_dependent_noise(u: np.ndarray, k: float, xi: np.ndarray,
-                           floor: np.ndarray | float = 0.0,
-                           xi_floor: np.ndarray | None = None) -> np.ndarray:
+@jit
+def signal_dependent_noise(u: float, k: float, xi: float, floor: float,
+                           xi_floor: float) -> float:
     """u (1 + k xi) plus a small constant-variance floor ``floor * xi_floor`` (N, N·m);
-    ``xi``, ``xi_floor`` are standard normal draws of u's shape (drawn by the caller, so that
-    a compiled copy can use the same stream)."""
-    u = np.asarray(u, dtype=float)
-    out = u * (1.0 + k * xi)
-    return out if xi_floor is None else out + floor * xi_floor
+    ``xi``, ``xi_floor`` are standard normal draws (drawn by the caller from the
+    participant's stream). Works element-wise on arrays too."""
+    return u * (1.0 + k * xi) + floor * xi_floor
 
 
 class DelayLine:
@@ -62,24 +62,54 @@ class DelayLine:
         return self.buffer[0]
 
 
-@dataclass
-class ThreeCompartmentFatigue:
-    """M_A (active), M_F (fatigued), M_R (resting), fractions of the maximal capacity.
+class FatigueRates(NamedTuple):
+    """The controller gains of the three-compartment model (Xia & Frey Law 2008; Looft et al.
+    2018): recruitment L_D and relaxation L_R (1/s), and the factor r on recovery at rest."""
 
-    dM_A/dt = C - F M_A, dM_F/dt = F M_A - R_eff M_F, dM_R/dt = -C + R_eff M_F, with the
-    controller C of Xia & Frey Law (2008): C = L_D (TL - M_A) while recruiting (limited by
-    M_R), C = L_R (TL - M_A) while relaxing; R_eff = r R at rest (Looft et al. 2018).
-    ``capacity`` = M_A + M_R, the fraction of the maximal force still available.
-    """
-
-    fatigue_rate_per_s: float
-    recovery_rate_per_s: float
     l_d: float = 10.0
     l_r: float = 10.0
     rest_recovery_factor: float = 15.0
-    m_a: float = 0.0
-    m_f: float = 0.0
-    m_r: float = 1.0
+
+
+@jit
+def fatigue_step(m_a: float, m_f: float, m_r: float, target_load: float, f: float, r: float,
+                 rates: FatigueRates, dt_s: float) -> tuple[float, float, float]:
+    """One step of the three-compartment model (Xia & Frey Law 2008) for one muscle group:
+    returns (M_A, M_F, M_R), fractions of the maximal capacity, after ``dt_s`` with the
+    demanded load TL (fraction of the maximal force). ``f``, ``r``: fatigue and recovery
+    rates (1/s) of the group.
+
+    dM_A/dt = C - F M_A, dM_F/dt = F M_A - R_eff M_F, dM_R/dt = -C + R_eff M_F, with the
+    controller C = L_D (TL - M_A) while recruiting (limited by L_D M_R), C = L_R (TL - M_A)
+    while relaxing; R_eff = r R at rest (Looft et al. 2018). Explicit Euler, each compartment
+    clipped to [0, 1], then renormalised to sum 1.
+    """
+    tl = min(max(target_load, 0.0), 1.0)
+    if m_a < tl:
+        c = min(rates.l_d * (tl - m_a), rates.l_d * m_r)
+    else:
+        c = rates.l_r * (tl - m_a)
+    rr = r * (rates.rest_recovery_factor if tl <= 1e-3 else 1.0)
+    da = c - f * m_a
+    df = f * m_a - rr * m_f
+    dr = -c + rr * m_f
+    m_a = min(max(m_a + dt_s * da, 0.0), 1.0)
+    m_f = min(max(m_f + dt_s * df, 0.0), 1.0)
+    m_r = min(max(m_r + dt_s * dr, 0.0), 1.0)
+    tot = m_a + m_f + m_r
+    return m_a / tot, m_f / tot, m_r / tot
+
+
+class ThreeCompartmentFatigue:
+    """One muscle group's fatigue state (:func:`fatigue_step`); ``capacity`` = M_A + M_R,
+    the fraction of the maximal force still available."""
+
+    def __init__(self, fatigue_rate_per_s: float, recovery_rate_per_s: float,
+                 rates: FatigueRates | None = None):
+        self.fatigue_rate_per_s = fatigue_rate_per_s
+        self.recovery_rate_per_s = recovery_rate_per_s
+        self.rates = rates or FatigueRates()
+        self.m_a, self.m_f, self.m_r = 0.0, 0.0, 1.0
 
     @property
     def capacity(self) -> float:
@@ -87,53 +117,6 @@ class ThreeCompartmentFatigue:
 
     def step(self, target_load, dt_s: float) -> None:
         """Advance by dt with the demanded load TL (fraction of the maximal force)."""
-        tl = min(max(target_load, 0.0), 1.0)
-        if self.m_a < tl:
-            c = self.l_d * (tl - self.m_a)
-            c = min(c, self.l_d * self.m_r)
-        else:
-            c = self.l_r * (tl - self.m_a)
-        r = self.recovery_rate_per_s * (self.rest_recovery_factor if tl <= 1e-3 else 1.0)
-        f = self.fatigue_rate_per_s
-        da = c - f * self.m_a
-        df = f * self.m_a - r * self.m_f
-        dr = -c + r * self.m_f
-        self.m_a = min(max(self.m_a + dt_s * da, 0.0), 1.0)
-        self.m_f = min(max(self.m_f + dt_s * df, 0.0), 1.0)
-        self.m_r = min(max(self.m_r + dt_s * dr, 0.0), 1.0)
-        total = self.m_a + self.m_f + self.m_r
-        if total > 0:
-            self.m_a, self.m_f, self.m_r = self.m_a / total, self.m_f / total, self.m_r / total
-
-
-class FatigueBank:
-    """The same three-compartment model for several muscle groups at once (numpy arrays)."""
-
-    def __init__(self, fatigue_rates_per_s, recovery_rates_per_s, l_d: float = 10.0,
-                 l_r: float = 10.0, rest_recovery_factor: float = 15.0):
-        self.f = np.asarray(fatigue_rates_per_s, dtype=float)
-        self.r = np.asarray(recovery_rates_per_s, dtype=float)
-        self.l_d, self.l_r, self.rest = l_d, l_r, rest_recovery_factor
-        self.m_a = np.zeros_like(self.f)
-        self.m_f = np.zeros_like(self.f)
-        self.m_r = np.ones_like(self.f)
-
-    @property
-    def capacity(self) -> np.ndarray:
-        return self.m_a + self.m_r
-
-    def step(self, target_load: np.ndarray, dt_s: float) -> None:
-        """Element-wise :meth:`ThreeCompartmentFatigue.step`."""
-        tl = np.clip(target_load, 0.0, 1.0)
-        recruit = self.m_a < tl
-        c = np.where(recruit, np.minimum(self.l_d * (tl - self.m_a), self.l_d * self.m_r),
-                     self.l_r * (tl - self.m_a))
-        r = self.r * np.where(tl <= 1e-3, self.rest, 1.0)
-        da = c - self.f * self.m_a
-        df = self.f * self.m_a - r * self.m_f
-        dr = -c + r * self.m_f
-        self.m_a = np.clip(self.m_a + dt_s * da, 0.0, 1.0)
-        self.m_f = np.clip(self.m_f + dt_s * df, 0.0, 1.0)
-        self.m_r = np.clip(self.m_r + dt_s * dr, 0.0, 1.0)
-        total = self.m_a + self.m_f + self.m_r
-        self.m_a, self.m_f, self.m_r = self.m_a / total, self.m_f / total, self.m_r / total
+        self.m_a, self.m_f, self.m_r = fatigue_step(
+            self.m_a, self.m_f, self.m_r, float(target_load), self.fatigue_rate_per_s,
+            self.recovery_rate_per_s, self.rates, dt_s)

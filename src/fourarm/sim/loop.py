@@ -1,249 +1,354 @@
-"""The fixed-rate loop: ports -> strategy -> ports, the operator's feet, and the trial log.
+"""The one closed loop: ports -> strategy -> ports, the operator's feet and hands, the log.
 
-One :class:`ClosedLoop` owns the twin, the strategy state and the log. Each control tick
-(200 Hz): read both arms and both platforms through their ports, build the Observation, step
-the strategy, write the wrench and platform torques back through the ports, let the operator
-apply its foot forces, log one row, then advance ``substeps`` physics steps with the controls
-held (zero-order hold, as on the real 200 Hz node).
+Each control tick (200 Hz) has two halves, both compiled (:mod:`fourarm.jit`):
+
+- :func:`control_half`: read both arms and both platforms through their ports
+  (:mod:`fourarm.sim.devices`), step the strategy (:func:`fourarm.strategies.tick.tick`), write
+  the joint and platform torques back through the ports, and write what the operator can
+  perceive into the percept buffer;
+- :func:`physics_half`: apply the operator's foot forces and hands' wrench, log one row, and
+  advance ``substeps`` physics steps with the controls held (zero-order hold, as on the real
+  200 Hz node).
+
+The operator acts between the two halves of a tick. :class:`ClosedLoop` is the Python object
+over one :class:`LoopState`: its log, mode, telemetry and strategy state are views of that
+state, never copies. Its :meth:`ClosedLoop.advance` calls any operator's ``act`` once per tick;
+a trial (``fourarm.trial``) may instead drive the loop with a compiled operator
+(``ClosedLoop.driver``), calling the same two halves.
 """
 
 from __future__ import annotations
 
-from typing import NamedTuple, Protocol
+from typing import NamedTuple
 
 import numpy as np
 
+from fourarm.jit import jit
 from fourarm.params.geometry import rest_palm_positions
 from fourarm.params.model import Params
+from fourarm.percept import (
+    N_P,
+    P_MODE,
+    P_OBJ,
+    P_PALMS,
+    P_QUAT,
+    P_SCALE,
+    P_T,
+    P_TAU,
+    P_XI,
+    P_XID,
+    Operator,
+    Percept,
+    percept_from_buffer,
+)
+from fourarm.sim import devices
+from fourarm.sim import log_schema as L
+from fourarm.sim.devices import TwinArrays
 from fourarm.sim.ik import solve_palm_pose
 from fourarm.sim.twin import DigitalTwin
-from fourarm.strategies import Observation, SharedControl
-from fourarm.strategies.kernel import MODE_CODES, MODE_NAMES
-from fourarm.strategies.types import Telemetry
+from fourarm.strategies import SharedControl, StrategyConstants, StrategyState, Telemetry
+from fourarm.strategies.shared_control import telemetry
+from fourarm.strategies.state import (
+    COORDINATED,
+    MODE_NAMES,
+    RELEASED,
+    Sensed,
+    TickOutput,
+    empty_output,
+    empty_sensed,
+)
+from fourarm.strategies.tick import tick
 
-SIDE_NAMES = ("left", "right")
-
-
-class Percept(NamedTuple):
-    """What an operator can perceive at one instant (positions world frame). Immutable; a
-    named tuple because one is built per planning update in the compiled loop."""
-
-    t_s: float
-    palm_position_m: np.ndarray  # (2, 3) seen
-    object_position_m: np.ndarray  # (3,) seen
-    object_quat_wxyz: np.ndarray  # (4,) seen
-    scale_kg: float  # read on the display
-    xi: np.ndarray  # (2, 5) felt (proprioception)
-    xi_dot: np.ndarray  # (2, 5) felt
-    tau_rendered: np.ndarray  # (2, 5) felt: the platform motors' torque on the foot
-    mode: str  # shown on the set-up's status display
+SIDE_NAMES = L.SIDES
+__all__ = ["ClosedLoop", "LoopState", "Operator", "Percept", "TrialLog"]
 
 
-class Operator(Protocol):
-    name: str
+class LoopState(NamedTuple):
+    """The whole state of one closed loop (arrays are updated in place)."""
 
-    def act(self, percept: Percept, rng: np.random.Generator) -> np.ndarray:
-        """Foot forces and torques (2, 5) on the platform joints, xi order (N, N·m)."""
+    twin: TwinArrays  # the devices (views of mjData and their own state)
+    k: StrategyConstants
+    s: StrategyState  # the strategy's memory
+    x: Sensed  # this tick's readings
+    out: TickOutput  # this tick's command and telemetry
+    joints_rad: np.ndarray  # (2, 7) this tick's joint angles
+    foot: np.ndarray  # (2, 5) the operator's foot forces of this tick
+    hand: np.ndarray  # (6,) the hands' force and torque on the object
+    screws_done: np.ndarray  # (1,) as the operator reports it (logged)
+    uses_hands: bool  # the operator has hands (and the scene an object)
+    control_dt_s: float
+    log: np.ndarray  # (n_ticks, N_COLUMNS), columns of ``fourarm.sim.log_schema``
+    log_mode: np.ndarray  # (n_ticks,) int64 mode codes
+    log_n: np.ndarray  # (1,) int64 rows written
+    percept: np.ndarray  # (N_P,) what the operator perceives (``fourarm.percept`` layout)
+    inputs: np.ndarray  # (rows, nu + 6) ctrl and object wrench per tick, where recorded
+    ft_noise: np.ndarray  # (2, 3) this tick's F/T noise (standard normals)
 
 
-def _columns() -> list[str]:
-    cols = ["t_s", "grasped", "coordinated", "input_valid", "object_x", "object_y", "object_z",
-            "object_qw", "object_qx", "object_qy", "object_qz", "scale_kg", "screws_done",
-            "hand_force_x", "hand_force_y", "hand_force_z", "hand_torque_x", "hand_torque_y",
-            "hand_torque_z"]
-    for s in SIDE_NAMES:
-        cols += [f"force_meas_{s}_n", f"force_des_{s}_n"]
-        for name in ("x", "xd", "vd", "zo", "v"):
-            cols += [f"{name}_{s}_{a}" for a in "xyz"]
-        cols += [f"q_{s}_{k}" for k in range(1, 8)]
-        cols += [f"xi_{s}_{k}" for k in range(1, 6)]
-        cols += [f"tau_d_{s}_{k}" for k in range(1, 6)]
-        cols += [f"tau_m_{s}_{k}" for k in range(1, 6)]
-        cols += [f"foot_{s}_{k}" for k in range(1, 6)]
-    return cols
+@jit
+def draw_ft_noise(ls: LoopState, rng: np.random.Generator) -> None:
+    """This tick's F/T noise: six standard normals from the twin's stream (only where the
+    sensor model has noise)."""
+    if ls.twin.ft_noise_std_n > 0:
+        for i in range(2):
+            for r in range(3):
+                ls.ft_noise[i, r] = rng.standard_normal()
+
+
+@jit
+def write_percept(ls: LoopState) -> None:
+    """What the operator perceives now: palms and object (seen), the scale display, the
+    platforms (felt) and their motors' torque on the feet, the time and the mode display."""
+    b, tw, x = ls.percept, ls.twin, ls.x
+    obj = tw.object_body
+    for i in range(2):
+        for r in range(3):
+            b[P_PALMS + 3 * i + r] = x.palm_position_m[i, r]
+        for r in range(5):
+            b[P_XI + 5 * i + r] = x.xi[i, r]
+            b[P_XID + 5 * i + r] = x.xi_dot[i, r]
+            b[P_TAU + 5 * i + r] = ls.out.platform_torque_command[i, r]
+    for r in range(3):
+        b[P_OBJ + r] = tw.xpos[obj, r] if obj >= 0 else np.nan
+    for r in range(4):
+        b[P_QUAT + r] = tw.xquat[obj, r] if obj >= 0 else (1.0 if r == 0 else 0.0)
+    b[P_SCALE] = tw.scale_display_kg[0]
+    b[P_T] = devices.trial_time_s(tw)
+    b[P_MODE] = ls.s.mode[0]
+
+
+@jit
+def control_half(ls: LoopState) -> None:
+    """Ports read -> strategy tick (or hold) -> joint and platform torques written; then the
+    percept. The F/T noise of the tick is ``ls.ft_noise``."""
+    tw = ls.twin
+    for i in range(2):
+        devices.read_arm(tw, i, ls.ft_noise[i], ls.x, ls.joints_rad)
+    devices.read_platforms(tw, ls.x)
+    tick(ls.k, ls.s, ls.x, ls.control_dt_s, ls.out)
+    for i in range(2):
+        devices.command_arm(tw, i, ls.out.force_control_n[i], ls.out.torque_control_nm[i],
+                            ls.joints_rad)
+    for i in range(2):
+        devices.command_platform(tw, i, ls.x.xi[i], ls.out.platform_torque_command[i])
+    write_percept(ls)
+
+
+@jit
+def write_log_row(ls: LoopState) -> None:
+    """One row of the trial log at the indices of :mod:`fourarm.sim.log_schema`."""
+    n = ls.log_n[0]
+    if n >= ls.log.shape[0]:
+        return
+    row, tw, x, out = ls.log[n], ls.twin, ls.x, ls.out
+    obj = tw.object_body
+    mode = ls.s.mode[0]
+    row[L.T_S] = devices.trial_time_s(tw)
+    row[L.GRASPED] = 1.0 if out.grasped[0] else 0.0
+    row[L.COORDINATED_FLAG] = 1.0 if (mode == COORDINATED or mode == RELEASED) else 0.0
+    row[L.INPUT_VALID] = 1.0 if out.input_valid[0] else 0.0
+    if obj >= 0:
+        for r in range(3):
+            row[L.OBJECT_POSITION + r] = tw.xpos[obj, r]
+        for r in range(4):
+            row[L.OBJECT_QUAT + r] = tw.xquat[obj, r]
+    row[L.SCALE_KG] = tw.scale_display_kg[0]
+    row[L.SCREWS_DONE] = ls.screws_done[0]
+    for r in range(6):
+        row[L.HAND_WRENCH + r] = ls.hand[r]
+    for i in range(2):
+        row[L.FORCE_MEAS[i]] = out.force_normal_meas_n[i]
+        row[L.FORCE_DES[i]] = out.force_normal_des_n[i]
+        for r in range(3):
+            row[L.PALM_X[i] + r] = x.palm_position_m[i, r]
+            row[L.ATTRACTOR[i] + r] = out.attractor_m[i, r]
+            row[L.VEL_DESIRED[i] + r] = out.palm_velocity_desired_m_s[i, r]
+            row[L.PALM_VEL[i] + r] = x.palm_velocity_m_s[i, r]
+        qw, qx, qy, qz = (x.palm_quat_wxyz[i, 0], x.palm_quat_wxyz[i, 1],
+                          x.palm_quat_wxyz[i, 2], x.palm_quat_wxyz[i, 3])
+        row[L.PALM_NORMAL[i]] = 2 * (qx * qz + qw * qy)
+        row[L.PALM_NORMAL[i] + 1] = 2 * (qy * qz - qw * qx)
+        row[L.PALM_NORMAL[i] + 2] = 1 - 2 * (qx ** 2 + qy ** 2)
+        for r in range(7):
+            row[L.JOINTS[i] + r] = ls.joints_rad[i, r]
+        for r in range(5):
+            row[L.XI[i] + r] = x.xi[i, r]
+            row[L.TAU_D[i] + r] = out.platform_torque_reflected[i, r]
+            row[L.TAU_M[i] + r] = out.platform_torque_command[i, r]
+            row[L.FOOT[i] + r] = ls.foot[i, r]
+    ls.log_mode[n] = mode
+    ls.log_n[0] = n + 1
+    if n < ls.inputs.shape[0]:
+        nu = tw.ctrl.shape[0]
+        for r in range(nu):
+            ls.inputs[n, r] = tw.ctrl[r]
+        if obj >= 0:
+            for r in range(6):
+                ls.inputs[n, nu + r] = tw.xfrc_applied[obj, r]
+
+
+@jit
+def physics_half(ls: LoopState) -> None:
+    """The operator's feet and hands applied (NaN -> 0), the log row, the physics."""
+    tw = ls.twin
+    devices.apply_feet(tw, ls.foot)
+    if ls.uses_hands:
+        devices.apply_object_wrench(tw, ls.hand)
+    write_log_row(ls)
+    devices.step_physics(tw)
+
+
+@jit
+def next_tick(ls: LoopState, rng: np.random.Generator) -> None:
+    """Finish this tick (:func:`physics_half`) and do the next one's :func:`control_half`."""
+    physics_half(ls)
+    draw_ft_noise(ls, rng)
+    control_half(ls)
+
+
+@jit
+def begin(ls: LoopState, rng: np.random.Generator) -> None:
+    """The first tick's control half."""
+    draw_ft_noise(ls, rng)
+    control_half(ls)
 
 
 class TrialLog:
-    """Preallocated column store, one row per control tick (flat scalar columns, SI units)."""
+    """A view of the loop's log: one row per control tick (columns of
+    :mod:`fourarm.sim.log_schema`, SI units)."""
 
-    def __init__(self, n_rows: int):
-        self.columns = _columns()
-        self.index = {c: i for i, c in enumerate(self.columns)}
-        self.data = np.zeros((n_rows, len(self.columns)))
-        self.mode_codes = np.zeros(n_rows, dtype=np.int64)  # kernel.MODE_NAMES index
-        self.n = 0
+    def __init__(self, ls: LoopState):
+        self._ls = ls
+        self.columns = list(L.COLUMN_NAMES)
+        self.index = L.COLUMN_INDEX
+        self.data = ls.log
+        self.mode_codes = ls.log_mode
 
-    def slice(self, name: str) -> int:
-        return self.index[name]
+    @property
+    def n(self) -> int:
+        return int(self._ls.log_n[0])
+
+    def column(self, name: str) -> np.ndarray:
+        """The logged values of one column (a view)."""
+        return self.data[: self.n, self.index[name]]
 
     def as_dict(self) -> dict[str, np.ndarray]:
         d = {c: self.data[: self.n, i] for i, c in enumerate(self.columns)}
-        for c in ("grasped", "coordinated", "input_valid"):
+        for c in L.BOOL_COLUMNS:
             d[c] = d[c].astype(bool)
         d["mode"] = np.array(MODE_NAMES, dtype=object)[self.mode_codes[: self.n]]
         return d
 
 
+def _per_tick_driver(loop: ClosedLoop, max_ticks: int) -> int:
+    """Any operator: its ``act`` (and ``hands``) from Python once per tick."""
+    op, ls = loop.operator, loop.state
+    hands = getattr(op, "hands", None) if ls.uses_hands else None
+    n = 0
+    while n < max_ticks and loop.tick_count < loop.n_ticks:
+        ls.foot[:] = np.asarray(op.act(loop.percept(), loop.rng), dtype=float)
+        if hands is not None:
+            hf, ht = hands()
+            ls.hand[:3], ls.hand[3:] = hf, ht
+        ls.screws_done[0] = getattr(op, "screws_done", 0)
+        next_tick(ls, loop.twin.rng)
+        loop.tick_count += 1
+        n += 1
+        if getattr(op, "done", False):
+            break
+    return n
+
+
 class ClosedLoop:
-    """The digital twin driven by one strategy and one operator."""
+    """The digital twin driven by one strategy and one operator.
+
+    ``driver(loop, max_ticks) -> ticks`` advances the loop; the default calls the operator's
+    ``act`` once per tick. A trial sets a compiled one for the virtual participant
+    (``fourarm.trial.drive``).
+    """
 
     def __init__(self, params: Params, operator: Operator, seed: int = 0,
                  max_time_s: float = 300.0, *, with_object: bool = True,
-                 extra_bodies: str = "", initial_palms: np.ndarray | None = None):
+                 extra_bodies: str = "", initial_palms: np.ndarray | None = None,
+                 driver=None):
         self.params = params
         self.operator = operator
         self.seed = seed
         self.rng = np.random.default_rng(seed)
-        self.twin = DigitalTwin(params, seed, with_object=with_object, extra_bodies=extra_bodies)
+        self.twin = tw = DigitalTwin(params, seed, with_object=with_object,
+                                     extra_bodies=extra_bodies)
         self.strategy = SharedControl(params)
         self.dt = params.timing.control_dt_s
         palms = rest_palm_positions(params) if initial_palms is None else initial_palms
         normals = (np.array(params.arm.palm_normal_desired_left),
                    np.array(params.arm.palm_normal_desired_right))
-        for i, arm in enumerate(self.twin.arms):
-            q = solve_palm_pose(self.twin.model, arm, palms[i], normals[i])
-            self.twin.set_arm_configuration(i, q)
-        self.twin.forward()
-        self.twin.calibrate_sensors()
-        self.state = self.strategy.initial_state()
+        for i, arm in enumerate(tw.arms):
+            q = solve_palm_pose(tw.model, arm, palms[i], normals[i])
+            tw.set_arm_configuration(i, q)
+        tw.forward()
+        tw.calibrate_sensors()
         self.n_ticks = int(round(max_time_s / self.dt))
-        self.log = TrialLog(self.n_ticks)
-        self.last_tau_m = np.zeros((2, 5))
-        self.mode = "individual"
-        self.telemetry: Telemetry | None = None
         self.tick_count = 0
-        self.hand = (np.zeros(3), np.zeros(3))
-        self._fast = None
-        # the virtual participant's planning layer compiled in advance() (False: its Python
-        # ``plan``, the readable reference; both give the same trial, tested)
-        self.compiled_planner = True
+        self.driver = driver or _per_tick_driver
+        self.state = LoopState(
+            twin=tw.arrays, k=self.strategy.constants, s=self.strategy.initial_state(),
+            x=empty_sensed(), out=empty_output(), joints_rad=np.zeros((2, 7)),
+            foot=np.zeros((2, 5)), hand=np.zeros(6), screws_done=np.zeros(1),
+            uses_hands=hasattr(operator, "hands") and tw.has_object, control_dt_s=self.dt,
+            log=np.zeros((self.n_ticks, L.N_COLUMNS)),
+            log_mode=np.zeros(self.n_ticks, dtype=np.int64),
+            log_n=np.zeros(1, dtype=np.int64), percept=np.zeros(N_P),
+            inputs=np.zeros((0, 0)), ft_noise=np.zeros((2, 3)))
+        self.log = TrialLog(self.state)
+        begin(self.state, tw.rng)
 
-    # ------------------------------------------------------------------
+    # ------------------------------------------------------------------ views
+
+    @property
+    def strategy_state(self) -> StrategyState:
+        return self.state.s
+
+    @property
+    def mode(self) -> str:
+        return MODE_NAMES[int(self.state.s.mode[0])]
+
+    @property
+    def telemetry(self) -> Telemetry:
+        """The current tick's telemetry (built from the loop's state on each access)."""
+        return telemetry(self.state.s, self.state.out)
+
+    @property
+    def last_tau_m(self) -> np.ndarray:
+        return self.state.out.platform_torque_command
 
     def percept(self) -> Percept:
-        tw = self.twin
-        d = tw.data
-        palms = np.array([d.site_xpos[a.palm_site] for a in tw.arms])
-        if tw.has_object:
-            opos, oquat = tw.object_pose()
-        else:
-            opos, oquat = np.full(3, np.nan), np.array((1.0, 0, 0, 0))
-        xi = np.array([d.qpos[pf.qadr] for pf in tw.platforms])
-        xid = np.array([d.qvel[pf.dadr] for pf in tw.platforms])
-        return Percept(tw.time_s, palms, opos, oquat, tw.scale_reading_kg(), xi, xid,
-                       self.last_tau_m.copy(), self.mode)
+        """What the operator perceives now (after this tick's control half)."""
+        return percept_from_buffer(self.state.percept)
 
-    def tick(self) -> Telemetry:
-        """One control tick in readable Python: the specification of :meth:`advance`."""
-        if self._fast is not None:
-            raise RuntimeError("ClosedLoop.tick() after advance(): the compiled path owns "
-                               "the state of this loop")
-        tw = self.twin
-        arms = [a.read() for a in tw.arms]
-        plats = [pf.read() for pf in tw.platforms]
-        obs = Observation(
-            t_s=tw.time_s,
-            palm_position_m=np.array([a.palm_position_m for a in arms]),
-            palm_velocity_m_s=np.array([a.palm_velocity_m_s for a in arms]),
-            palm_quat_wxyz=np.array([a.palm_quat_wxyz for a in arms]),
-            palm_angvel_rad_s=np.array([a.palm_angvel_rad_s for a in arms]),
-            palm_force_n=np.array([a.palm_force_n for a in arms]),
-            xi=np.array([pl.xi for pl in plats]),
-            xi_dot=np.array([pl.xi_dot for pl in plats]),
-        )
-        self.state, cmd, tel = self.strategy.step(self.state, obs, self.dt)
-        for i, arm in enumerate(tw.arms):
-            arm.command_wrench(cmd.force_control_n[i], cmd.torque_control_nm[i])
-        for i, pf in enumerate(tw.platforms):
-            pf.command_torque(cmd.platform_torque_command[i])
-        self.last_tau_m = cmd.platform_torque_command
-        self.mode = tel.mode
-        foot = self.operator.act(self.percept(), self.rng)
-        foot = np.where(np.isfinite(foot), foot, 0.0)
-        for i, pf in enumerate(tw.platforms):
-            pf.apply_foot(foot[i])
-        hands = getattr(self.operator, "hands", None)
-        if hands is not None and tw.has_object:
-            hf, ht = hands()
-            tw.apply_object_wrench(np.nan_to_num(hf), np.nan_to_num(ht))
-            self.hand = (hf, ht)
-        self._log(obs, arms, cmd, tel, foot)
-        tw.step_physics()
-        tw.update_scale(self.dt)
-        self.telemetry = tel
-        self.tick_count += 1
-        return tel
+    def record_inputs(self) -> np.ndarray:
+        """Record every tick's ``ctrl`` (nu) and object wrench (6) from now on (benchmarks:
+        replaying them with bare ``mj_step`` is the trial's physics floor)."""
+        inputs = np.zeros((self.n_ticks, self.twin.model.nu + 6))
+        self.state = self.state._replace(inputs=inputs)
+        self.log = TrialLog(self.state)
+        return inputs
 
-    def _log(self, obs, arms, cmd, tel, foot) -> None:
-        log = self.log
-        if log.n >= log.data.shape[0]:
-            return
-        row = log.data[log.n]
-        ix = log.index
-        row[ix["t_s"]] = obs.t_s
-        row[ix["grasped"]] = tel.grasped
-        row[ix["coordinated"]] = tel.coordinated
-        row[ix["input_valid"]] = tel.input_valid
-        if self.twin.has_object:
-            pos, quat = self.twin.object_pose()
-            row[ix["object_x"]:ix["object_x"] + 3] = pos
-            row[ix["object_qw"]:ix["object_qw"] + 4] = quat
-        row[ix["scale_kg"]] = self.twin.scale_reading_kg()
-        row[ix["screws_done"]] = getattr(self.operator, "screws_done", 0)
-        row[ix["hand_force_x"]:ix["hand_force_x"] + 3] = self.hand[0]
-        row[ix["hand_torque_x"]:ix["hand_torque_x"] + 3] = self.hand[1]
-        for i, s in enumerate(SIDE_NAMES):
-            row[ix[f"force_meas_{s}_n"]] = tel.force_normal_meas_n[i]
-            row[ix[f"force_des_{s}_n"]] = tel.force_normal_des_n[i]
-            row[ix[f"x_{s}_x"]:ix[f"x_{s}_x"] + 3] = obs.palm_position_m[i]
-            row[ix[f"xd_{s}_x"]:ix[f"xd_{s}_x"] + 3] = tel.attractor_m[i]
-            row[ix[f"vd_{s}_x"]:ix[f"vd_{s}_x"] + 3] = cmd.palm_velocity_desired_m_s[i]
-            q = obs.palm_quat_wxyz[i]
-            row[ix[f"zo_{s}_x"]:ix[f"zo_{s}_x"] + 3] = (
-                2 * (q[1] * q[3] + q[0] * q[2]), 2 * (q[2] * q[3] - q[0] * q[1]),
-                1 - 2 * (q[1] ** 2 + q[2] ** 2))
-            row[ix[f"v_{s}_x"]:ix[f"v_{s}_x"] + 3] = obs.palm_velocity_m_s[i]
-            row[ix[f"q_{s}_1"]:ix[f"q_{s}_1"] + 7] = arms[i].joint_position_rad
-            row[ix[f"xi_{s}_1"]:ix[f"xi_{s}_1"] + 5] = obs.xi[i]
-            row[ix[f"tau_d_{s}_1"]:ix[f"tau_d_{s}_1"] + 5] = cmd.platform_torque_reflected[i]
-            row[ix[f"tau_m_{s}_1"]:ix[f"tau_m_{s}_1"] + 5] = cmd.platform_torque_command[i]
-            row[ix[f"foot_{s}_1"]:ix[f"foot_{s}_1"] + 5] = foot[i]
-        log.mode_codes[log.n] = MODE_CODES[tel.mode]
-        log.n += 1
-
-    def fast_driver(self):
-        """The compiled path's driver (created, with the first tick's first half, once)."""
-        from fourarm.sim import fastloop
-
-        if self._fast is None:
-            self._fast = fastloop.FastDriver(self)
-            self._fast.first_half()
-        return self._fast
+    # ------------------------------------------------------------------ running
 
     def advance(self, max_ticks: int) -> int:
-        """Up to ``max_ticks`` ticks through the compiled loop (``fourarm.sim.fastloop``),
-        the same ticks as :meth:`tick` (tested), stopping early at the time limit or when the
-        operator is done. Returns the number of ticks run. Falls back to :meth:`tick` where
-        MuJoCo's C library cannot be linked."""
-        from fourarm.sim import fastloop
-
-        if not fastloop.AVAILABLE:
-            n = 0
-            while n < max_ticks and self.tick_count < self.n_ticks:
-                self.tick()
-                n += 1
-                if getattr(self.operator, "done", False):
-                    break
-            return n
-        done = self.fast_driver().advance(max_ticks, self.n_ticks - self.tick_count)
-        self.tick_count += done
-        return done
+        """Up to ``max_ticks`` ticks, stopping early at the time limit or when the operator is
+        done. Returns the number of ticks run."""
+        limit = min(max_ticks, self.n_ticks - self.tick_count)
+        if limit <= 0:
+            return 0
+        return self.driver(self, limit)
 
     def run(self, until=None, progress=None) -> None:
         """Tick until the time limit, or until ``until(loop)`` returns True."""
-        for k in range(self.n_ticks - self.tick_count):
-            self.tick()
-            if progress is not None and k % 200 == 0:
+        while self.tick_count < self.n_ticks:
+            if not self.advance(1 if until is not None else 200):
+                break
+            if progress is not None:
                 progress(self.tick_count, self.n_ticks)
             if until is not None and until(self):
                 break

@@ -1,13 +1,17 @@
 """The MuJoCo digital twin: the model, its sensors and the ports the strategy talks to.
 
-:class:`DigitalTwin` owns ``MjModel`` (constant) and ``MjData`` (state). It exposes
-:class:`SimArm` and :class:`SimPlatform`, which implement :mod:`fourarm.ports` exactly as a
-hardware driver would, plus the operator's only way to act: :meth:`SimPlatform.apply_foot`,
-forces and torques of the foot on the platform joints.
+:class:`DigitalTwin` owns ``MjModel`` (constant) and ``MjData`` (state), and the devices'
+arrays (:class:`fourarm.sim.devices.TwinArrays`). It exposes :class:`SimArm` and
+:class:`SimPlatform`, which implement :mod:`fourarm.ports` exactly as a hardware driver would,
+through the same compiled port functions the closed loop calls (:mod:`fourarm.sim.devices`),
+plus the operator's only way to act: :meth:`SimPlatform.apply_foot`, forces and torques of the
+foot on the platform joints.
 """
 
 from __future__ import annotations
 
+import ctypes
+import sys
 import weakref
 
 import mujoco
@@ -16,19 +20,36 @@ import numpy as np
 from fourarm.errors import SimulationError
 from fourarm.params.model import Params
 from fourarm.ports import ArmReading, PlatformReading
+from fourarm.sim import devices, native
+from fourarm.sim.devices import GRAVITY_M_S2, PINV_DAMPING, SCALE_DISPLAY_TAU_S, TwinArrays
 from fourarm.sim.kinematics import TORQUE_LIMITS_NM
 from fourarm.sim.model import PLATFORM_JOINTS, SIDES, XI_TO_CHAIN, build_mjcf
+from fourarm.strategies.state import empty_sensed
 
-GRAVITY_M_S2 = 9.81
-_EYE6 = np.eye(6)
-_EYE7 = np.eye(7)
-SCALE_DISPLAY_TAU_S = 0.2  # display filter of the weighing scale (ours)
+__all__ = ["DigitalTwin", "SimArm", "SimPlatform", "SCALE_DISPLAY_TAU_S"]
 
 
-def _mat_to_quat(mat9: np.ndarray) -> np.ndarray:
-    q = np.empty(4)
-    mujoco.mju_mat2Quat(q, mat9)
-    return q
+def disable_flags_view(model) -> np.ndarray | None:
+    """A one-element int32 view of ``model.opt.disableflags`` inside the mjModel struct, found
+    by writing two probe values through the Python binding and looking for the one int that
+    follows them; None where it is not found exactly once (then sensors stay on)."""
+    span = 16384
+    old = int(model.opt.disableflags)
+    probes = []
+    try:
+        for value in (0x2A5A5, 0x11234):
+            model.opt.disableflags = value
+            probes.append(np.frombuffer(ctypes.string_at(model._address, span), dtype=np.int32))
+    finally:
+        model.opt.disableflags = old
+    if sys.byteorder != "little":
+        return None
+    hits = np.flatnonzero((probes[0] == 0x2A5A5) & (probes[1] == 0x11234))
+    if len(hits) != 1:
+        return None
+    cell = (ctypes.c_int32 * 1).from_address(model._address + 4 * int(hits[0]))
+    view = np.frombuffer(cell, dtype=np.int32)
+    return view if int(view[0]) == old else None
 
 
 class SimArm:
@@ -37,113 +58,51 @@ class SimArm:
     F/T model (reference-data §1): raw force in the sensor frame, plus an optional constant
     bias and white noise; the processing then removes the tool's weight (tool mass, CoM on the
     tool axis), removes the bias estimated at start (mean of ``ft_bias_samples`` samples), and
-    filters ``F_f = (1 - a) F_f + a F`` once per control tick. The result, rotated into the
-    world frame and signed as the force the environment applies on the palm, is F_R,m.
+    filters ``F_f = (1 - a) F_f + a F`` once per control tick (:func:`devices.read_arm`).
     """
 
-    def __init__(self, twin: DigitalTwin, side: str):
+    def __init__(self, twin: DigitalTwin, index: int):
         m = twin.model
         self.twin = weakref.proxy(twin)  # no reference cycle: the twin frees with its owner
-        self.side = side
+        self.index = index
+        self.side = side = SIDES[index]
         self.joint_ids = [m.joint(f"j{k + 1}_{side}").id for k in range(7)]
         self.qadr = np.array([m.jnt_qposadr[j] for j in self.joint_ids])
         self.dadr = np.array([m.jnt_dofadr[j] for j in self.joint_ids])
         self.act = np.array([m.actuator(f"m{k + 1}_{side}").id for k in range(7)])
         self.palm_site = m.site(f"palm_{side}").id
         self.ft_site = m.site(f"ft_{side}").id
-        fs = m.sensor(f"ft_force_{side}")
-        self.force_adr = m.sensor_adr[fs.id]
-        self.tau_limit = np.array(TORQUE_LIMITS_NM, dtype=float)
-        s = twin.params.sim
-        self.tool_mass = s.tool_mass_kg
-        self.sensor_bias = np.array(s.ft_bias_n, dtype=float)
-        self.noise_std = s.ft_noise_std_n
-        self.alpha = s.ft_filter_alpha
-        self.k_ns = s.nullspace_stiffness_nm_per_rad
-        self.d_ns = s.nullspace_damping_nm_s_per_rad
-        self.q_rest = np.zeros(7)
-        self.bias_estimate = np.zeros(3)
-        self.filtered = np.zeros(3)
-        self._jp = np.zeros((3, m.nv))
-        self._jr = np.zeros((3, m.nv))
-        self.jacobian = np.zeros((6, 7))
-        self._null_t = np.eye(7)
-        self._null_age = 0
+        self.force_adr = m.sensor_adr[m.sensor(f"ft_force_{side}").id]
 
-    # -- sensor -------------------------------------------------------------
+    @property
+    def sensor_bias(self) -> np.ndarray:
+        """The sensor model's constant bias (3,), N (a view: writing it changes the sensor)."""
+        return self.twin.arrays.ft_sensor_bias_n[self.index]
 
-    def _ft_frame(self) -> np.ndarray:
-        return self.twin.data.site_xmat[self.ft_site].reshape(3, 3)
-
-    def raw_force_sensor_frame(self) -> np.ndarray:
-        """MuJoCo's force sensor (force of the tool on the flange side, sensor frame) with the
-        optional bias and noise of the sensor model."""
-        d = self.twin.data
-        f = d.sensordata[self.force_adr:self.force_adr + 3].copy() + self.sensor_bias
-        if self.noise_std > 0:
-            f += self.twin.rng.normal(0.0, self.noise_std, 3)
-        return f
-
-    def _gravity_free(self, raw: np.ndarray) -> np.ndarray:
-        # The sensor carries the tool's weight: raw = -R^T (m g) at rest, no contact.
-        g_sensor = self._ft_frame().T @ np.array((0.0, 0.0, -GRAVITY_M_S2 * self.tool_mass))
-        return raw + g_sensor
-
-    def calibrate_bias(self, samples: list[np.ndarray]) -> None:
-        """Bias = mean of tool-gravity-free samples taken at rest (reference-data §1)."""
-        self.bias_estimate = np.mean(samples, axis=0)
-        self.filtered = np.zeros(3)
-
-    def sample_force(self) -> np.ndarray:
-        """One processed F/T sample (filter advanced by one tick). World frame, N."""
-        f = self._gravity_free(self.raw_force_sensor_frame()) - self.bias_estimate
-        self.filtered = (1.0 - self.alpha) * self.filtered + self.alpha * f
-        # The sensor reads the force the tool pushes on the flange; the environment's force on
-        # the palm is the opposite of the load change, hence the sign.
-        return -(self._ft_frame() @ self.filtered)
-
-    # -- port ---------------------------------------------------------------
-
-    def _update_jacobian(self) -> None:
-        m, d = self.twin.model, self.twin.data
-        mujoco.mj_jacSite(m, d, self._jp, self._jr, self.palm_site)
-        self.jacobian[:3] = self._jp[:, self.dadr]
-        self.jacobian[3:] = self._jr[:, self.dadr]
+    @sensor_bias.setter
+    def sensor_bias(self, value) -> None:
+        self.twin.arrays.ft_sensor_bias_n[self.index] = value
 
     def read(self) -> ArmReading:
-        d = self.twin.data
-        self._update_jacobian()
-        qd = d.qvel[self.dadr]
-        v = self.jacobian @ qd
-        return ArmReading(
-            t_s=self.twin.time_s,
-            palm_position_m=d.site_xpos[self.palm_site].copy(),
-            palm_velocity_m_s=v[:3],
-            palm_quat_wxyz=_mat_to_quat(d.site_xmat[self.palm_site]),
-            palm_angvel_rad_s=v[3:],
-            palm_force_n=self.sample_force(),
-            joint_position_rad=d.qpos[self.qadr].copy(),
-        )
+        """The port read (advances the F/T filter by one tick)."""
+        tw = self.twin
+        i = self.index
+        x = empty_sensed()
+        x.palm_force_n[:] = 0.0
+        joints = np.zeros((2, 7))
+        devices.read_arm(tw.arrays, i, tw.ft_noise_draw(), x, joints)
+        return ArmReading(tw.time_s, x.palm_position_m[i], x.palm_velocity_m_s[i],
+                          x.palm_quat_wxyz[i], x.palm_angvel_rad_s[i], x.palm_force_n[i],
+                          joints[i])
 
     def command_wrench(self, force_n: np.ndarray, torque_nm: np.ndarray) -> None:
-        """tau = J^T W (§2.1) plus a null-space posture term, clipped to the torque limits.
-
-        Posture term (ours): N^T (K (q_rest - q) - D qdot) with N = I - J^+ J and the damped
-        pseudo-inverse J^+ = J^T (J J^T + 1e-4 I)^-1, so the redundant elbow neither drifts
-        nor disturbs the palm wrench.
-        """
-        d = self.twin.data
-        J = self.jacobian
-        w = np.concatenate((force_n, torque_nm))
-        tau = J.T @ w
-        q, qd = d.qpos[self.qadr], d.qvel[self.dadr]
-        if self._null_age <= 0:  # the projector changes slowly: refresh it every 4 ticks
-            pinv = J.T @ np.linalg.inv(J @ J.T + 1e-4 * _EYE6)
-            self._null_t = _EYE7 - J.T @ pinv.T
-            self._null_age = 4
-        self._null_age -= 1
-        tau += self._null_t @ (self.k_ns * (self.q_rest - q) - self.d_ns * qd)
-        d.ctrl[self.act] = np.clip(tau, -self.tau_limit, self.tau_limit)
+        """The port write: tau = J^T W plus the posture term (:func:`devices.command_arm`),
+        with the Jacobian of the last :meth:`read`."""
+        a = self.twin.arrays
+        joints = np.zeros((2, 7))
+        joints[self.index] = a.qpos[self.qadr]
+        devices.command_arm(a, self.index, np.asarray(force_n, float),
+                            np.asarray(torque_nm, float), joints)
 
 
 class SimPlatform:
@@ -151,13 +110,14 @@ class SimPlatform:
 
     The firmware model adds virtual walls near the joint limits (stiffness from reference-data
     §2, starting ``wall_margin`` inside the limits) to the commanded tau_M,c and clips the sum
-    to the motor effort limits.
+    to the motor effort limits (:func:`devices.command_platform`).
     """
 
-    def __init__(self, twin: DigitalTwin, side: str):
+    def __init__(self, twin: DigitalTwin, index: int):
         m = twin.model
-        self.twin = weakref.proxy(twin)  # no reference cycle: the twin frees with its owner
-        self.side = side
+        self.twin = weakref.proxy(twin)
+        self.index = index
+        self.side = side = SIDES[index]
         chain_joints = [m.joint(f"pf_{jn}_{side}").id for jn in PLATFORM_JOINTS]
         chain_q = np.array([m.jnt_qposadr[j] for j in chain_joints])
         chain_d = np.array([m.jnt_dofadr[j] for j in chain_joints])
@@ -167,26 +127,16 @@ class SimPlatform:
         chain_foot = [m.actuator(f"foot_{jn}_{side}").id for jn in PLATFORM_JOINTS]
         self.motor = np.array(chain_motor)[list(XI_TO_CHAIN)]
         self.foot = np.array(chain_foot)[list(XI_TO_CHAIN)]
-        pp = twin.params.platform
-        self.limit = np.array(pp.joint_limit)
-        self.effort = np.array(pp.effort_limit)
-        self.wall_k = np.array(pp.wall_stiffness)
-        self.wall_start = self.limit - np.array(pp.wall_margin)
 
     def read(self) -> PlatformReading:
-        d = self.twin.data
-        return PlatformReading(self.twin.time_s, d.qpos[self.qadr].copy(),
-                               d.qvel[self.dadr].copy())
-
-    def wall_torque(self, xi: np.ndarray) -> np.ndarray:
-        over = np.abs(xi) - self.wall_start
-        return np.where(over > 0, -np.sign(xi) * self.wall_k * over, 0.0)
+        x = empty_sensed()
+        devices.read_platforms(self.twin.arrays, x)
+        return PlatformReading(self.twin.time_s, x.xi[self.index], x.xi_dot[self.index])
 
     def command_torque(self, tau_nm: np.ndarray) -> None:
-        d = self.twin.data
-        xi = d.qpos[self.qadr]
-        tau = np.asarray(tau_nm, dtype=float) + self.wall_torque(xi)
-        d.ctrl[self.motor] = np.clip(tau, -self.effort, self.effort)
+        a = self.twin.arrays
+        devices.command_platform(a, self.index, a.qpos[self.qadr].copy(),
+                                 np.asarray(tau_nm, dtype=float))
 
     def apply_foot(self, tau_foot: np.ndarray) -> None:
         """The operator's forces (x, y: N) and torques (pitch, roll, yaw: N·m) on the joints."""
@@ -205,54 +155,130 @@ class DigitalTwin:
             raise SimulationError(
                 f"control period {dt_c} s is not a whole number of physics steps of {dt_p} s")
         self.substeps = int(round(ratio))
-        self.model = mujoco.MjModel.from_xml_string(
+        self.model = m = mujoco.MjModel.from_xml_string(
             build_mjcf(params, with_object=with_object, extra_bodies=extra_bodies))
-        self.data = mujoco.MjData(self.model)
+        self.data = d = mujoco.MjData(self.model)
+        native.ensure_loaded()
+        native.register(m, d, self)
         self.rng = np.random.default_rng(seed)
-        self.arms = [SimArm(self, s) for s in SIDES]
-        self.platforms = [SimPlatform(self, s) for s in SIDES]
+        self.arms = [SimArm(self, i) for i in range(2)]
+        self.platforms = [SimPlatform(self, i) for i in range(2)]
         self.has_object = with_object
+        self.object_body = m.body("object").id if with_object else -1
         if with_object:
-            self.object_body = self.model.body("object").id
-            self.object_qadr = self.model.jnt_qposadr[self.model.joint("object").id]
-        self.scale_adr = self.model.sensor_adr[self.model.sensor("scale").id]
-        self._scale_display = 0.0
-        self.t0 = 0.0
+            self.object_qadr = m.jnt_qposadr[m.joint("object").id]
+        self.scale_adr = m.sensor_adr[m.sensor("scale").id]
+        flags = disable_flags_view(m)
+        s, pp = params.sim, params.platform
+        limit = np.array(pp.joint_limit, dtype=float)
+        arms, plats = self.arms, self.platforms
+        self.arrays = TwinArrays(
+            model_ptr=m._address, data_ptr=d._address, qpos=d.qpos, qvel=d.qvel, ctrl=d.ctrl,
+            site_xpos=d.site_xpos, site_xmat=d.site_xmat, sensordata=d.sensordata, xpos=d.xpos,
+            xquat=d.xquat, xaxis=d.xaxis, xanchor=d.xanchor, xfrc_applied=d.xfrc_applied,
+            disable_flags=flags if flags is not None else np.zeros(1, dtype=np.int32),
+            lazy_sensors=flags is not None, substeps=self.substeps,
+            physics_dt_s=float(m.opt.timestep),
+            arm_qadr=np.array([a.qadr for a in arms], dtype=np.int64),
+            arm_dadr=np.array([a.dadr for a in arms], dtype=np.int64),
+            arm_actuator=np.array([a.act for a in arms], dtype=np.int64),
+            arm_joint=np.array([a.joint_ids for a in arms], dtype=np.int64),
+            palm_site=np.array([a.palm_site for a in arms], dtype=np.int64),
+            ft_site=np.array([a.ft_site for a in arms], dtype=np.int64),
+            ft_force_adr=np.array([a.force_adr for a in arms], dtype=np.int64),
+            torque_limit_nm=np.tile(np.array(TORQUE_LIMITS_NM, dtype=float), (2, 1)),
+            q_rest_rad=np.zeros((2, 7)),
+            ft_sensor_bias_n=np.tile(np.array(s.ft_bias_n, dtype=float), (2, 1)),
+            ft_noise_std_n=float(s.ft_noise_std_n), tool_mass_kg=float(s.tool_mass_kg),
+            ft_filter_alpha=float(s.ft_filter_alpha),
+            nullspace_k_nm_per_rad=float(s.nullspace_stiffness_nm_per_rad),
+            nullspace_d_nm_s_per_rad=float(s.nullspace_damping_nm_s_per_rad),
+            ft_bias_estimate_n=np.zeros((2, 3)), ft_filtered_n=np.zeros((2, 3)),
+            jacobian=np.zeros((2, 6, 7)), null_projector=np.tile(np.eye(7), (2, 1, 1)),
+            null_age=np.zeros(2, dtype=np.int64),
+            platform_qadr=np.array([pf.qadr for pf in plats], dtype=np.int64),
+            platform_dadr=np.array([pf.dadr for pf in plats], dtype=np.int64),
+            platform_motor=np.array([pf.motor for pf in plats], dtype=np.int64),
+            platform_foot=np.array([pf.foot for pf in plats], dtype=np.int64),
+            platform_effort_limit=np.array(pp.effort_limit, dtype=float),
+            platform_wall_stiffness=np.array(pp.wall_stiffness, dtype=float),
+            platform_wall_start=limit - np.array(pp.wall_margin, dtype=float),
+            object_body=int(self.object_body), scale_adr=int(self.scale_adr),
+            scale_display_kg=np.zeros(1), scale_alpha=dt_c / (SCALE_DISPLAY_TAU_S + dt_c),
+            clock_s=np.array([d.time]), t0_s=np.zeros(1))
+
+    def ft_noise_draw(self) -> np.ndarray:
+        """Standard normals (2, 3) of one tick's F/T noise (zeros, and no draw, without
+        noise)."""
+        if self.arrays.ft_noise_std_n > 0:
+            return self.rng.standard_normal((2, 3))
+        return np.zeros((2, 3))
 
     @property
     def time_s(self) -> float:
         """Trial time (s), zero once the F/T bias calibration is done."""
-        return self.data.time - self.t0
+        return float(devices.trial_time_s(self.arrays))
 
     def set_arm_configuration(self, side_index: int, q: np.ndarray) -> None:
         arm = self.arms[side_index]
         self.data.qpos[arm.qadr] = q
         self.data.qvel[arm.dadr] = 0.0
-        arm.q_rest = np.array(q, dtype=float)
+        self.arrays.q_rest_rad[side_index] = q
 
     def forward(self) -> None:
         mujoco.mj_forward(self.model, self.data)
 
-    def step_physics(self, n: int | None = None) -> None:
-        """Advance one control period (or n physics steps) with the current controls."""
-        m, d = self.model, self.data
-        for _ in range(self.substeps if n is None else n):
-            mujoco.mj_step(m, d)
+    def step_physics(self) -> None:
+        """Advance one control period with the current controls (and the scale display)."""
+        devices.step_physics(self.arrays)
 
     def calibrate_sensors(self) -> None:
-        """Hold the arms still (pure damping) and estimate each F/T bias, then start t = 0."""
+        """Hold the arms still (pure damping) and estimate each F/T bias, then start t = 0.
+
+        Start-up only: this hold computes its torques with MuJoCo's ``mj_jacSite`` and numpy
+        (J^T W + the same posture term as :func:`devices.command_arm`, projector refreshed
+        every 4 ticks), the arithmetic every trial so far began with; the compiled ports would
+        move the initial state by rounding and, through contacts, every later sample."""
+        a = self.arrays
+        m, d = self.model, self.data
         n = self.params.sim.ft_bias_samples
         samples = ([], [])
+        jp, jr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+        eye6, eye7 = np.eye(6), np.eye(7)
+        age = [0, 0]
+        null_t = [np.eye(7), np.eye(7)]
         for _ in range(n):
             for i, arm in enumerate(self.arms):
-                arm._update_jacobian()
-                v = arm.jacobian @ self.data.qvel[arm.dadr]
-                arm.command_wrench(-150.0 * v[:3], -2.0 * v[3:])
-                samples[i].append(arm._gravity_free(arm.raw_force_sensor_frame()))
-            self.step_physics()
-        for i, arm in enumerate(self.arms):
-            arm.calibrate_bias(samples[i])
-        self.t0 = self.data.time
+                mujoco.mj_jacSite(m, d, jp, jr, arm.palm_site)
+                J = np.vstack((jp[:, arm.dadr], jr[:, arm.dadr]))
+                v = J @ d.qvel[arm.dadr]
+                w = np.concatenate((-150.0 * v[:3], -2.0 * v[3:]))
+                tau = J.T @ w
+                if age[i] <= 0:
+                    pinv = J.T @ np.linalg.inv(J @ J.T + PINV_DAMPING * eye6)
+                    null_t[i] = eye7 - J.T @ pinv.T
+                    age[i] = 4
+                age[i] -= 1
+                q, qd = d.qpos[arm.qadr], d.qvel[arm.dadr]
+                tau += null_t[i] @ (a.nullspace_k_nm_per_rad * (a.q_rest_rad[i] - q)
+                                    - a.nullspace_d_nm_s_per_rad * qd)
+                d.ctrl[arm.act] = np.clip(tau, -a.torque_limit_nm[i], a.torque_limit_nm[i])
+                raw = d.sensordata[arm.force_adr:arm.force_adr + 3].copy() + \
+                    a.ft_sensor_bias_n[i]
+                if a.ft_noise_std_n > 0:
+                    raw += self.rng.normal(0.0, a.ft_noise_std_n, 3)
+                R = d.site_xmat[arm.ft_site].reshape(3, 3)
+                samples[i].append(raw + R.T @ np.array(
+                    (0.0, 0.0, -GRAVITY_M_S2 * a.tool_mass_kg)))
+            for _ in range(self.substeps):
+                mujoco.mj_step(m, d)
+        for i in range(2):
+            a.ft_bias_estimate_n[i] = np.mean(samples[i], axis=0)
+            a.ft_filtered_n[i] = 0.0
+            a.null_projector[i] = null_t[i]
+            a.null_age[i] = age[i]
+        a.clock_s[0] = d.time
+        a.t0_s[0] = d.time
 
     # -- what a camera or the task monitor sees -----------------------------
 
@@ -266,19 +292,13 @@ class DigitalTwin:
         points come and go)."""
         return float(self.data.sensordata[self.scale_adr]) / GRAVITY_M_S2
 
-    def update_scale(self, dt_s: float) -> None:
-        """Advance the scale's display filter (first order, ``SCALE_DISPLAY_TAU_S``)."""
-        a = dt_s / (SCALE_DISPLAY_TAU_S + dt_s)
-        self._scale_display += a * (self.scale_raw_kg() - self._scale_display)
-
     def scale_reading_kg(self) -> float:
         """The scale's display: the filtered reading, as a kitchen/lab scale shows it."""
-        return self._scale_display
+        return float(self.arrays.scale_display_kg[0])
 
     def apply_object_wrench(self, force_n: np.ndarray, torque_nm: np.ndarray) -> None:
         """The hands' wrench on the object (world frame, at its centre of mass)."""
-        self.data.xfrc_applied[self.object_body, :3] = force_n
-        self.data.xfrc_applied[self.object_body, 3:] = torque_nm
+        devices.apply_object_wrench(self.arrays, np.concatenate((force_n, torque_nm)))
 
     def place_object(self, pos: np.ndarray, quat_wxyz=(1.0, 0.0, 0.0, 0.0)) -> None:
         a = self.object_qadr

@@ -51,7 +51,7 @@ def run_one(spec_dict: dict, out_dir: str, max_time_s: float, population: dict) 
     worker's peak resident memory so far)."""
     from fourarm.operator.population import draw_population
     from fourarm.params import load_params
-    from fourarm.sim.trial import run_trial_to_dir
+    from fourarm.trial.run import run_trial_to_dir
 
     spec = TrialSpec(**spec_dict)
     trials = Path(out_dir) / "trials"

@@ -1,0 +1,107 @@
+"""The virtual participant's legs, every control tick: impedances around the neural equilibrium
+command, bounded by fatigue-limited capacity, with signal-dependent noise.
+
+Sources (``docs/virtual-participant.md``): leg stiffness rising with activation (Hogan 1984;
+stiffness gain at MVC), damping as a fixed time constant times stiffness, passive stiffening
+beyond the foot's anatomical yaw range, three-compartment fatigue per joint group
+(:func:`fourarm.operator.motor.fatigue_step`), signal-dependent noise (Harris & Wolpert 1998).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from fourarm.jit import jit
+from fourarm.operator.motor import FatigueRates, fatigue_step, signal_dependent_noise
+
+RIGHT = 1
+LEG_DAMPING_TIME_S = (0.03, 0.03, 0.01, 0.01, 0.01)  # leg damping D = c K (s), per joint group
+ANKLE_DAMPING_CAP = 0.8  # N·m·s/rad: keeps the 200 Hz foot loop well damped (ours)
+YAW_COMMAND_BEYOND_RAD = math.radians(10.0)  # how far past its range the yaw command may aim
+YAW_STIFFENING_SCALE_RAD = math.radians(3.0)  # e-folding of the passive stiffening
+YAW_STIFFENING_NM = 0.5  # N·m scale of the passive stiffening
+
+
+class LegConstants(NamedTuple):
+    """A participant's legs (2 feet x 5 joint groups, xi order; SI units)."""
+
+    dt_s: float  # control period
+    stiffness_gain_at_mvc: float  # K = K0 (1 + g activation)
+    yaw_range_rad: float  # internal rotation range; external is twice as large
+    motor_noise_k: float
+    stiffness_0: np.ndarray  # (5,) K0 (N/m, N·m/rad)
+    stiffness_cap: np.ndarray  # (5,)
+    damping_time_s: np.ndarray  # (5,)
+    mvc: np.ndarray  # (5,) maximal voluntary force/torque
+    noise_floor: np.ndarray  # (5,)
+    fatigue_rate_per_s: np.ndarray  # (2, 5)
+    recovery_rate_per_s: np.ndarray  # (2, 5)
+    fatigue: FatigueRates
+
+
+class LegState(NamedTuple):
+    """What the legs remember (updated in place)."""
+
+    activation: np.ndarray  # (2, 5) |tau| / MVC of the last tick
+    m_active: np.ndarray  # (2, 5) three-compartment fractions
+    m_fatigued: np.ndarray  # (2, 5)
+    m_resting: np.ndarray  # (2, 5)
+    effort_integral_s: np.ndarray  # (1,) integrated activation (s)
+    peak_fatigue: np.ndarray  # (1,) largest capacity lost so far (fraction)
+
+
+def initial_leg_state() -> LegState:
+    z = np.zeros
+    return LegState(z((2, 5)), z((2, 5)), z((2, 5)), np.ones((2, 5)), z(1), z(1))
+
+
+@jit
+def legs(c: LegConstants, s: LegState, xi: np.ndarray, xi_dot: np.ndarray,
+         xi_eq: np.ndarray, noise: np.ndarray, foot_out: np.ndarray) -> None:
+    """Foot forces and torques ``foot_out`` (2, 5) on the platforms felt at ``xi``, ``xi_dot``
+    (2, 5), around the equilibrium command ``xi_eq`` (2, 5); ``noise`` (2, 2, 5) standard
+    normals (multiplicative, floor). Updates activation, fatigue and the workload sums."""
+    yaw = c.yaw_range_rad
+    for i in range(2):
+        # the foot's own range: internal rotation is small (left foot: negative yaw)
+        internal, external = yaw, 2.0 * yaw
+        lo, hi = (-external, internal) if i == RIGHT else (-internal, external)
+        for r in range(5):
+            eq = xi_eq[i, r]
+            if r == 4:  # the command may aim past the range (pushing at the end stop)
+                eq = min(max(eq, lo - YAW_COMMAND_BEYOND_RAD), hi + YAW_COMMAND_BEYOND_RAD)
+            k = c.stiffness_0[r] * (1.0 + c.stiffness_gain_at_mvc * s.activation[i, r])
+            k = min(k, c.stiffness_cap[r])
+            d = c.damping_time_s[r] * k
+            if r >= 2:
+                d = min(d, ANKLE_DAMPING_CAP)
+            foot_out[i, r] = k * (eq - xi[i, r]) - d * xi_dot[i, r]
+        x4 = xi[i, 4]
+        over = abs(x4) - (internal if (x4 > 0) == (i == RIGHT) else external)
+        if over > 0:  # passive stiffening beyond the anatomical range
+            foot_out[i, 4] -= math.copysign(
+                YAW_STIFFENING_NM * (math.exp(over / YAW_STIFFENING_SCALE_RAD) - 1.0), x4)
+        for r in range(5):
+            cap = c.mvc[r] * (s.m_active[i, r] + s.m_resting[i, r])
+            tau = min(max(foot_out[i, r], -cap), cap)
+            tau = signal_dependent_noise(tau, c.motor_noise_k, noise[i, 0, r],
+                                         c.noise_floor[r], noise[i, 1, r])
+            s.activation[i, r] = min(abs(tau) / c.mvc[r], 1.0)
+            foot_out[i, r] = tau
+    min_capacity = 1e300
+    for i in range(2):
+        for r in range(5):
+            ma, mf, mr = fatigue_step(s.m_active[i, r], s.m_fatigued[i, r], s.m_resting[i, r],
+                                      s.activation[i, r], c.fatigue_rate_per_s[i, r],
+                                      c.recovery_rate_per_s[i, r], c.fatigue, c.dt_s)
+            s.m_active[i, r], s.m_fatigued[i, r], s.m_resting[i, r] = ma, mf, mr
+            min_capacity = min(min_capacity, ma + mr)
+    total = 0.0
+    for i in range(2):
+        for r in range(5):
+            total += s.activation[i, r]
+    s.effort_integral_s[0] += total * c.dt_s
+    s.peak_fatigue[0] = max(s.peak_fatigue[0], 1.0 - min_capacity)

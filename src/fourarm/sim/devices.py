@@ -1,0 +1,239 @@
+"""The simulated devices as compiled port functions: the arms with their F/T sensors, the foot
+platforms with their firmware, the scale, and the physics step.
+
+These functions are the twin's ports. :class:`fourarm.sim.twin.SimArm` and
+:class:`~fourarm.sim.twin.SimPlatform` call them from Python (the :mod:`fourarm.ports`
+interface a hardware driver implements), and the closed loop (:mod:`fourarm.sim.loop`) calls
+the same functions compiled. They work on :class:`TwinArrays`: views of MuJoCo's ``mjData``
+arrays, the devices' indices and constants, and their own state (F/T bias estimate and filter,
+null-space projector, scale display, clock).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import mujoco
+import numpy as np
+
+from fourarm.jit import jit
+from fourarm.sim import native
+from fourarm.strategies.state import Sensed
+
+GRAVITY_M_S2 = 9.81
+SCALE_DISPLAY_TAU_S = 0.2  # display filter of the weighing scale (ours)
+NULLSPACE_REFRESH_TICKS = 4  # the posture projector changes slowly: refreshed every 4 ticks
+PINV_DAMPING = 1e-4  # damped pseudo-inverse J^T (J J^T + 1e-4 I)^-1 of the posture term
+SENSOR_OFF = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+
+
+class TwinArrays(NamedTuple):
+    """Everything the compiled ports read and write (arrays are views or owned state)."""
+
+    model_ptr: int  # address of the mjModel
+    data_ptr: int  # address of the mjData
+    qpos: np.ndarray  # views of mjData
+    qvel: np.ndarray
+    ctrl: np.ndarray
+    site_xpos: np.ndarray
+    site_xmat: np.ndarray
+    sensordata: np.ndarray
+    xpos: np.ndarray
+    xquat: np.ndarray
+    xaxis: np.ndarray
+    xanchor: np.ndarray
+    xfrc_applied: np.ndarray
+    disable_flags: np.ndarray  # (1,) int32 view of mjModel.opt.disableflags
+    lazy_sensors: bool  # sensors only on the last physics step of a tick (tested same)
+    substeps: int  # physics steps per control tick
+    physics_dt_s: float
+    arm_qadr: np.ndarray  # (2, 7) int
+    arm_dadr: np.ndarray  # (2, 7) int
+    arm_actuator: np.ndarray  # (2, 7) int
+    arm_joint: np.ndarray  # (2, 7) int joint ids
+    palm_site: np.ndarray  # (2,) int
+    ft_site: np.ndarray  # (2,) int
+    ft_force_adr: np.ndarray  # (2,) int sensordata address of the F/T force
+    torque_limit_nm: np.ndarray  # (2, 7)
+    q_rest_rad: np.ndarray  # (2, 7) posture of the null-space term
+    ft_sensor_bias_n: np.ndarray  # (2, 3) the sensor model's constant bias
+    ft_noise_std_n: float
+    tool_mass_kg: float
+    ft_filter_alpha: float
+    nullspace_k_nm_per_rad: float
+    nullspace_d_nm_s_per_rad: float
+    ft_bias_estimate_n: np.ndarray  # (2, 3) state: estimated at start (sensor frame)
+    ft_filtered_n: np.ndarray  # (2, 3) state: filtered, tool-gravity-free force
+    jacobian: np.ndarray  # (2, 6, 7) state: the palm Jacobians of this tick
+    null_projector: np.ndarray  # (2, 7, 7) state: N^T
+    null_age: np.ndarray  # (2,) int state: ticks until the projector is refreshed
+    platform_qadr: np.ndarray  # (2, 5) int, xi order
+    platform_dadr: np.ndarray  # (2, 5) int
+    platform_motor: np.ndarray  # (2, 5) int
+    platform_foot: np.ndarray  # (2, 5) int: the foot's actuators
+    platform_effort_limit: np.ndarray  # (5,)
+    platform_wall_stiffness: np.ndarray  # (5,)
+    platform_wall_start: np.ndarray  # (5,)
+    object_body: int  # -1 without an object
+    scale_adr: int
+    scale_display_kg: np.ndarray  # (1,) state: the scale's filtered display
+    scale_alpha: float  # display filter per tick
+    clock_s: np.ndarray  # (1,) state: mjData.time, tracked as mj_step advances it
+    t0_s: np.ndarray  # (1,) mjData.time at the end of the F/T calibration (trial time 0)
+
+
+@jit
+def palm_jacobian(tw: TwinArrays, i: int) -> None:
+    """``tw.jacobian[i]`` of the serial hinge chain from the joint axes and anchors of the same
+    forward pass as the site pose: J_p = a x (p - anchor), J_r = a (what mj_jacSite computes,
+    in another summation order)."""
+    ps = tw.palm_site[i]
+    J = tw.jacobian[i]
+    for c in range(7):
+        jn = tw.arm_joint[i, c]
+        ax, ay, az = tw.xaxis[jn, 0], tw.xaxis[jn, 1], tw.xaxis[jn, 2]
+        dx = tw.site_xpos[ps, 0] - tw.xanchor[jn, 0]
+        dy = tw.site_xpos[ps, 1] - tw.xanchor[jn, 1]
+        dz = tw.site_xpos[ps, 2] - tw.xanchor[jn, 2]
+        J[0, c] = ay * dz - az * dy
+        J[1, c] = az * dx - ax * dz
+        J[2, c] = ax * dy - ay * dx
+        J[3, c], J[4, c], J[5, c] = ax, ay, az
+
+
+@jit
+def read_arm(tw: TwinArrays, i: int, ft_noise: np.ndarray, x: Sensed,
+             joints_rad: np.ndarray) -> None:
+    """Arm ``i``'s port read: palm pose and twist (world frame), the processed F/T sample
+    F_R,m (raw + sensor bias (+ noise ``ft_noise`` (3,) standard normals), minus the tool's
+    weight and the estimated bias, filtered ``F_f = (1 - a) F_f + a F`` once per tick, rotated
+    into the world frame and signed as the force on the palm) and the joint angles."""
+    palm_jacobian(tw, i)
+    J = tw.jacobian[i]
+    qd = np.empty(7)
+    for c in range(7):
+        qd[c] = tw.qvel[tw.arm_dadr[i, c]]
+        joints_rad[i, c] = tw.qpos[tw.arm_qadr[i, c]]
+    for r in range(6):
+        s = 0.0
+        for c in range(7):
+            s += J[r, c] * qd[c]
+        if r < 3:
+            x.palm_velocity_m_s[i, r] = s
+        else:
+            x.palm_angvel_rad_s[i, r - 3] = s
+    ps = tw.palm_site[i]
+    for r in range(3):
+        x.palm_position_m[i, r] = tw.site_xpos[ps, r]
+    native.mat_to_quat(x.palm_quat_wxyz[i], tw.site_xmat, ps)
+    fs, fa = tw.ft_site[i], tw.ft_force_adr[i]
+    mg = -GRAVITY_M_S2 * tw.tool_mass_kg
+    alpha = tw.ft_filter_alpha
+    filt = tw.ft_filtered_n[i]
+    for r in range(3):
+        raw = tw.sensordata[fa + r] + tw.ft_sensor_bias_n[i, r]
+        if tw.ft_noise_std_n > 0:
+            raw += tw.ft_noise_std_n * ft_noise[r]
+        g_sensor = tw.site_xmat[fs, 6 + r] * mg  # R^T (0, 0, -m g)
+        filt[r] = (1.0 - alpha) * filt[r] + alpha * (raw + g_sensor - tw.ft_bias_estimate_n[i, r])
+    for r in range(3):
+        x.palm_force_n[i, r] = -(tw.site_xmat[fs, 3 * r] * filt[0] + tw.site_xmat[fs, 3 * r + 1]
+                                 * filt[1] + tw.site_xmat[fs, 3 * r + 2] * filt[2])
+
+
+@jit
+def command_arm(tw: TwinArrays, i: int, force_n: np.ndarray, torque_nm: np.ndarray,
+                joints_rad: np.ndarray) -> None:
+    """Arm ``i``'s port write: tau = J^T W (§2.1) plus a null-space posture term, clipped to
+    the torque limits. Posture term (ours): N^T (K (q_rest - q) - D qdot) with N = I - J^+ J
+    and the damped pseudo-inverse J^+ = J^T (J J^T + 1e-4 I)^-1, so the redundant elbow
+    neither drifts nor disturbs the palm wrench. ``joints_rad`` (2, 7) are this tick's
+    angles; the Jacobian is the one of this tick's read."""
+    J = tw.jacobian[i]
+    if tw.null_age[i] <= 0:
+        jjt = J @ J.T
+        for r in range(6):
+            jjt[r, r] += PINV_DAMPING
+        pinv = J.T @ np.linalg.inv(jjt)
+        tw.null_projector[i] = np.eye(7) - J.T @ pinv.T
+        tw.null_age[i] = NULLSPACE_REFRESH_TICKS
+    tw.null_age[i] -= 1
+    posture = np.empty(7)
+    for c in range(7):
+        posture[c] = tw.nullspace_k_nm_per_rad * (tw.q_rest_rad[i, c] - joints_rad[i, c]) - \
+            tw.nullspace_d_nm_s_per_rad * tw.qvel[tw.arm_dadr[i, c]]
+    for c in range(7):
+        tau = 0.0
+        for r in range(3):
+            tau += J[r, c] * force_n[r] + J[3 + r, c] * torque_nm[r]
+        for k in range(7):
+            tau += tw.null_projector[i, c, k] * posture[k]
+        lim = tw.torque_limit_nm[i, c]
+        tw.ctrl[tw.arm_actuator[i, c]] = min(max(tau, -lim), lim)
+
+
+@jit
+def read_platforms(tw: TwinArrays, x: Sensed) -> None:
+    """Both platforms' port read: xi and xi_dot (x, y, pitch, roll, yaw; m, rad)."""
+    for i in range(2):
+        for r in range(5):
+            x.xi[i, r] = tw.qpos[tw.platform_qadr[i, r]]
+            x.xi_dot[i, r] = tw.qvel[tw.platform_dadr[i, r]]
+
+
+@jit
+def command_platform(tw: TwinArrays, i: int, xi: np.ndarray, tau_nm: np.ndarray) -> None:
+    """Platform ``i``'s port write: tau_M,c plus the firmware's virtual walls near the joint
+    limits (``xi`` (5,) the pose they act on), clipped to the motors' effort limits."""
+    for r in range(5):
+        xv = xi[r]
+        over = abs(xv) - tw.platform_wall_start[r]
+        sign = 1.0 if xv > 0 else (-1.0 if xv < 0 else 0.0)
+        wall = -sign * tw.platform_wall_stiffness[r] * over if over > 0 else 0.0
+        lim = tw.platform_effort_limit[r]
+        tw.ctrl[tw.platform_motor[i, r]] = min(max(tau_nm[r] + wall, -lim), lim)
+
+
+@jit
+def apply_feet(tw: TwinArrays, foot: np.ndarray) -> None:
+    """The operator's forces (x, y: N) and torques (pitch, roll, yaw: N·m) on the platform
+    joints (2, 5); a non-finite value counts as 0 (and is written back as 0)."""
+    for i in range(2):
+        for r in range(5):
+            if not math.isfinite(foot[i, r]):
+                foot[i, r] = 0.0
+            tw.ctrl[tw.platform_foot[i, r]] = foot[i, r]
+
+
+@jit
+def apply_object_wrench(tw: TwinArrays, wrench: np.ndarray) -> None:
+    """The hands' force (N) and torque (N·m) on the object, world frame, at its centre of
+    mass; a non-finite value counts as 0."""
+    if tw.object_body >= 0:
+        for r in range(6):
+            tw.xfrc_applied[tw.object_body, r] = wrench[r] if math.isfinite(wrench[r]) else 0.0
+
+
+@jit
+def step_physics(tw: TwinArrays) -> None:
+    """One control period: ``substeps`` mj_step calls with the controls held, then the scale's
+    display filter. With ``lazy_sensors`` the sensors (the F/T sensors' extra
+    post-constraint pass, the scale) are computed only on the last step, the only one whose
+    readings a control tick uses; sensors never act on the dynamics, so the trajectory is the
+    same (tested)."""
+    base = tw.disable_flags[0]
+    for s in range(tw.substeps):
+        if tw.lazy_sensors:
+            tw.disable_flags[0] = base if s == tw.substeps - 1 else base | SENSOR_OFF
+        native.mj_step(tw.model_ptr, tw.data_ptr)
+        tw.clock_s[0] += tw.physics_dt_s  # what mj_step does to mjData.time
+    tw.disable_flags[0] = base
+    raw = tw.sensordata[tw.scale_adr] / GRAVITY_M_S2
+    tw.scale_display_kg[0] += tw.scale_alpha * (raw - tw.scale_display_kg[0])
+
+
+@jit
+def trial_time_s(tw: TwinArrays) -> float:
+    """Trial time (s): zero once the F/T bias calibration is done."""
+    return tw.clock_s[0] - tw.t0_s[0]

@@ -1,0 +1,112 @@
+"""The trial log's columns, defined once: name, unit and meaning of every column.
+
+The compiled row writer (:func:`fourarm.sim.loop.write_log_row`) places each value at the
+index this table gives (``COLUMN_INDEX``; the per-side starts below are computed from it), the
+Parquet writer takes each field's unit and meaning from it as field metadata, and the list in
+``docs/interfaces.md`` is :func:`markdown_table` (a test checks that it is up to date).
+Derived columns the trial adds after the loop (``mode`` as text, ``subtask``) are listed in
+``DERIVED``.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+SIDES = ("left", "right")
+AXES = "xyz"
+
+
+class Column(NamedTuple):
+    name: str
+    unit: str
+    meaning: str
+
+
+def _side_columns(s: str) -> list[Column]:
+    cols = [Column(f"force_meas_{s}_n", "N", f"{s} palm: measured normal force -F_R,m . z_o "
+                   "(positive when pressing; eq. 12's input)"),
+            Column(f"force_des_{s}_n", "N", f"{s} palm: desired normal force F_d (eqs. 11, 20)")]
+    vectors = (("x", "m", "palm position, world frame"),
+               ("xd", "m", "attractor x_d (eqs. 7-8; coordinated: x_d^C -/+ x_d^D / 2)"),
+               ("vd", "m/s", "desired velocity xdot_d after saturation (tracked by eq. 3)"),
+               ("zo", "1", "palm normal z_o, world frame"),
+               ("v", "m/s", "palm velocity, world frame"))
+    for name, unit, meaning in vectors:
+        cols += [Column(f"{name}_{s}_{a}", unit, f"{s}: {meaning}, {a}") for a in AXES]
+    cols += [Column(f"q_{s}_{k}", "rad", f"{s} arm joint angle {k}") for k in range(1, 8)]
+    joints = (("xi", "m or rad", "platform coordinate xi (x, y, pitch, roll, yaw)"),
+              ("tau_d", "N or N·m", "reflected platform torque tau_d (eqs. 9, 13, 22-25)"),
+              ("tau_m", "N or N·m", "platform command tau_M,c (eq. 6)"),
+              ("foot", "N or N·m", "the operator's foot force/torque on the platform"))
+    for name, unit, meaning in joints:
+        cols += [Column(f"{name}_{s}_{k}", unit, f"{s}: {meaning}, joint {k}")
+                 for k in range(1, 6)]
+    return cols
+
+
+COLUMNS: tuple[Column, ...] = (
+    Column("t_s", "s", "trial time (0 after the F/T calibration)"),
+    Column("grasped", "bool", "grasp detected (eq. 12)"),
+    Column("coordinated", "bool", "the robots coordinate (modes coordinated or released)"),
+    Column("input_valid", "bool", "the tick's sensor sample was usable (else: hold)"),
+    *(Column(f"object_{a}", "m", f"object position, world frame, {a}") for a in AXES),
+    *(Column(f"object_q{c}", "1", f"object orientation quaternion, {c}") for c in "wxyz"),
+    Column("scale_kg", "kg", "the scale's display (filtered)"),
+    Column("screws_done", "1", "screws the operator's hands have done"),
+    *(Column(f"hand_force_{a}", "N", f"the hands' force on the object, {a}") for a in AXES),
+    *(Column(f"hand_torque_{a}", "N·m", f"the hands' torque on the object, {a}") for a in AXES),
+    *_side_columns("left"),
+    *_side_columns("right"),
+)
+DERIVED: tuple[Column, ...] = (
+    Column("mode", "text", "mode of Figure 4: individual, coordinated, released, fetching"),
+    Column("subtask", "1", "current sub-task of the 4A task (0-8; task monitor)"),
+)
+COLUMN_NAMES: tuple[str, ...] = tuple(c.name for c in COLUMNS)
+COLUMN_INDEX: dict[str, int] = {n: i for i, n in enumerate(COLUMN_NAMES)}
+N_COLUMNS = len(COLUMNS)
+BOOL_COLUMNS = tuple(c.name for c in COLUMNS if c.unit == "bool")
+
+# where the compiled row writer puts each group (start index; per side a (left, right) pair)
+T_S = COLUMN_INDEX["t_s"]
+GRASPED = COLUMN_INDEX["grasped"]
+COORDINATED_FLAG = COLUMN_INDEX["coordinated"]
+INPUT_VALID = COLUMN_INDEX["input_valid"]
+OBJECT_POSITION = COLUMN_INDEX["object_x"]
+OBJECT_QUAT = COLUMN_INDEX["object_qw"]
+SCALE_KG = COLUMN_INDEX["scale_kg"]
+SCREWS_DONE = COLUMN_INDEX["screws_done"]
+HAND_WRENCH = COLUMN_INDEX["hand_force_x"]  # force (3) then torque (3)
+
+
+def _per_side(fmt: str) -> tuple[int, int]:
+    return (COLUMN_INDEX[fmt.format(s="left")], COLUMN_INDEX[fmt.format(s="right")])
+
+
+FORCE_MEAS = _per_side("force_meas_{s}_n")
+FORCE_DES = _per_side("force_des_{s}_n")
+PALM_X = _per_side("x_{s}_x")
+ATTRACTOR = _per_side("xd_{s}_x")
+VEL_DESIRED = _per_side("vd_{s}_x")
+PALM_NORMAL = _per_side("zo_{s}_x")
+PALM_VEL = _per_side("v_{s}_x")
+JOINTS = _per_side("q_{s}_1")
+XI = _per_side("xi_{s}_1")
+TAU_D = _per_side("tau_d_{s}_1")
+TAU_M = _per_side("tau_m_{s}_1")
+FOOT = _per_side("foot_{s}_1")
+
+
+def column(name: str) -> Column:
+    """The column called ``name`` (logged or derived); KeyError names it."""
+    for c in COLUMNS + DERIVED:
+        if c.name == name:
+            return c
+    raise KeyError(f"no log column {name!r}")
+
+
+def markdown_table() -> str:
+    """The columns as the Markdown table of ``docs/interfaces.md``."""
+    lines = ["| column | unit | meaning |", "| --- | --- | --- |"]
+    lines += [f"| `{c.name}` | {c.unit} | {c.meaning} |" for c in COLUMNS + DERIVED]
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,175 @@
+"""One 4A trial end to end: the twin's closed loop, an operator and the task monitor composed
+(``shared/docs/interfaces.md``).
+
+``run_trial`` runs the closed loop and returns the log and metrics; ``run_trial_to_dir`` also
+writes the trial's files (:mod:`fourarm.trial.files`).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from fourarm.params import STRATEGIES, Params
+from fourarm.progress import progress_bar
+from fourarm.sim.loop import ClosedLoop
+from fourarm.task.metrics import trial_metrics
+from fourarm.task.monitor import current_subtask, detect_subtasks, geometry_from_params
+from fourarm.trial.drive import driver_for
+from fourarm.trial.files import VideoWriter, atomic_write, plot_forces, write_parquet
+
+
+@dataclass
+class TrialResult:
+    params: Params
+    seed: int
+    participant: str
+    log: dict
+    metrics: dict
+    wall_s: float
+
+
+def make_operator(name, p: Params, seed: int = 0):
+    """'scripted' (test driver), 'default' (the typical virtual participant), a TOML file of
+    participant parameters, or a ParticipantParams."""
+    from fourarm.operator.participant import VirtualParticipant
+    from fourarm.operator.population import ParticipantParams, load_participant
+    from fourarm.operator.scripted import ScriptedOperator
+
+    if isinstance(name, ParticipantParams):
+        return VirtualParticipant(name, p, seed)
+    if name == "scripted":
+        return ScriptedOperator(p)
+    return VirtualParticipant(load_participant(name), p, seed)
+
+
+def run_trial(p: Params, seed: int = 0, participant: str = "default",
+              max_time_s: float = 300.0, progress: bool = False, frame_callback=None,
+              frame_every: int = 0, on_loop=None) -> TrialResult:
+    """Run one trial; stop at ``max_time_s`` or when the 8 sub-tasks are done.
+    ``on_loop(loop)`` is called once the loop is built, before the first tick
+    (instrumentation: ``fourarm bench`` records the physics inputs there)."""
+    op = make_operator(participant, p, seed)
+    loop = ClosedLoop(p, op, seed=seed, max_time_s=max_time_s, driver=driver_for(op))
+    if on_loop is not None:
+        on_loop(loop)
+    participant = getattr(op, "name", str(participant))
+    show = progress_bar(f"{p.strategy:>3}") if progress else None
+    t0 = time.perf_counter()
+    framing = frame_callback is not None and frame_every > 0
+    next_frame = 0  # a frame after ticks 0, frame_every, 2 frame_every, ... (0-based)
+    while loop.tick_count < loop.n_ticks:
+        stop = min(loop.n_ticks, loop.tick_count + 400)
+        if framing:
+            stop = min(stop, next_frame + 1)
+        loop.advance(stop - loop.tick_count)
+        if getattr(op, "done", False):
+            break
+        if framing and loop.tick_count == next_frame + 1:
+            frame_callback(loop)
+            next_frame += frame_every
+        if show:
+            show(loop.tick_count, loop.n_ticks)
+    if show:
+        show(loop.n_ticks, loop.n_ticks)
+    wall = time.perf_counter() - t0
+    log = loop.log.as_dict()
+    geom = geometry_from_params(p)
+    durations, falls = detect_subtasks(log, geom)
+    log["subtask"] = current_subtask(durations, log["t_s"])
+    m = {"strategy": p.strategy, "participant": participant, "seed": seed}
+    m.update(trial_metrics(durations, falls, log))
+    if hasattr(op, "workload_proxies"):
+        m["workload_proxies"] = op.workload_proxies()
+    m["sim_time_s"] = loop.tick_count * p.timing.control_dt_s
+    m["wall_time_s"] = wall
+    return TrialResult(p, seed, participant, log, m, wall)
+
+
+def run_trial_to_dir(p: Params, out: Path, seed: int = 0, participant: str = "default",
+                     max_time_s: float = 300.0, video: bool = False,
+                     progress: bool = False, rerun: bool = False,
+                     on_loop=None) -> TrialResult:
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    vw = None
+    cb, every = None, 0
+    if video:
+        vw = VideoWriter(out / "trial.mp4")
+        cb, every = vw, int(round(1.0 / (25 * p.timing.control_dt_s)))
+    try:
+        result = run_trial(p, seed, participant, max_time_s, progress, cb, every, on_loop)
+    except BaseException:
+        if vw is not None:
+            vw.close(ok=False)
+        raise
+    if vw is not None:
+        vw.close()
+    write_parquet(result, out / "trial.parquet")
+    atomic_write(out / "metrics.json",
+                  lambda t: t.write_text(json.dumps(result.metrics, indent=2) + "\n"))
+    plot_forces(result, out / "forces.png")
+    if rerun:
+        from fourarm.sim.recording import write_rerun
+
+        write_rerun(result, out / "trial.rrd")
+    return result
+
+
+def _demo_one(args):
+    from fourarm.params import load_params
+
+    strategy, out, seed, max_time_s = args
+    p = load_params(strategy=strategy)
+    return run_trial_to_dir(p, Path(out) / strategy, seed=seed,
+                            max_time_s=max_time_s).metrics
+
+
+def run_demo(out: Path, seed: int = 0, max_time_s: float = 300.0, progress: bool = True,
+             workers: int | None = None):
+    """All four strategies for the default virtual participant, in parallel processes; a
+    comparison table on the terminal; each trial's files under out/<strategy>/."""
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    workers = workers or min(len(STRATEGIES), os.cpu_count() or 1)
+    jobs = [(s, str(out), seed, max_time_s) for s in STRATEGIES]
+    rows: dict[str, dict] = {}
+    t0 = time.monotonic()
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        futures = {pool.submit(_demo_one, j): j[0] for j in jobs}
+        for f in as_completed(futures):
+            rows[futures[f]] = f.result()
+            if progress:
+                sys.stderr.write(f"  {futures[f]:>3} done ({len(rows)}/{len(jobs)}, "
+                                 f"{time.monotonic() - t0:.0f} s)\n")
+    ordered = [rows[s] for s in STRATEGIES]
+    print(format_table(ordered))
+    return ordered
+
+
+def format_table(rows: list[dict]) -> str:
+    def fmt(v):
+        return "-" if v is None else f"{v:.1f}"
+
+    head = (f"{'strategy':>8} {'sub-tasks':>9} {'falls':>5} {'success':>7} {'time s':>7} "
+            f"{'F_L mean':>8} {'F_L std':>7} {'F_R mean':>8} {'F_R std':>7} "
+            f"{'effort*':>7} {'fatigue*':>8}")
+    lines = [head, "-" * len(head)]
+    for m in rows:
+        w = m.get("workload_proxies", {})
+        lines.append(
+            f"{m['strategy']:>8} {m['subtasks_completed']:>9d} {m['falls']:>5d} "
+            f"{m['success']:>7.3f} {m['total_time_s']:>7.1f} "
+            f"{fmt(m['force_mean_n']['left']):>8} {fmt(m['force_std_n']['left']):>7} "
+            f"{fmt(m['force_mean_n']['right']):>8} {fmt(m['force_std_n']['right']):>7} "
+            f"{w.get('foot_effort_integral_s', float('nan')):>7.1f} "
+            f"{w.get('peak_fatigue', float('nan')):>8.2f}")
+    who = rows[0]["participant"] if rows else "?"
+    lines.append(f"Participant: {who} (a virtual participant: a model of a person, not data). "
+                 "* workload proxies: integrated foot activation (s), peak fatigue (fraction of "
+                 "capacity lost).")
+    return "\n".join(lines)
