@@ -110,3 +110,7 @@ def markdown_table() -> str:
     lines = ["| column | unit | meaning |", "| --- | --- | --- |"]
     lines += [f"| `{c.name}` | {c.unit} | {c.meaning} |" for c in COLUMNS + DERIVED]
     return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":  # uv run python -m fourarm.sim.log_schema > the table of the docs
+    print(markdown_table(), end="")
