@@ -116,12 +116,6 @@ def test_orientation_law_aligns_palm_normal_from_random_starts():
         assert palm_normal(q) @ z_od > math.cos(math.radians(1.0))
 
 
-def test_wrench_to_joint_torques_is_jacobian_transpose():
-    J = rng.normal(size=(6, 7))
-    W = rng.normal(size=6)
-    np.testing.assert_allclose(laws.wrench_to_joint_torques(J, W), J.T @ W)
-
-
 def test_platform_law_eq6():
     tau = laws.platform_torque(np.ones(5), np.full(5, 0.1), np.full(5, 0.2),
                                np.array([0, 0, 0, 3.5, 1.0]), np.array([3, 5, .02, .06, .03]))

@@ -40,10 +40,16 @@ def test_delay_line_delays():
 
 def test_signal_dependent_noise_grows_with_the_command():
     rng = np.random.default_rng(0)
-    small = signal_dependent_noise(np.full(20000, 1.0), 0.05, rng.standard_normal(20000)) - 1.0
-    big = signal_dependent_noise(np.full(20000, 10.0), 0.05, rng.standard_normal(20000)) - 10.0
+    z = np.zeros(20000)
+    small = signal_dependent_noise(np.full(20000, 1.0), 0.05, rng.standard_normal(20000), 0.0,
+                                   z) - 1.0
+    big = signal_dependent_noise(np.full(20000, 10.0), 0.05, rng.standard_normal(20000), 0.0,
+                                 z) - 10.0
     assert small.std() == pytest.approx(0.05, rel=0.05)
     assert big.std() == pytest.approx(0.5, rel=0.05)
+    # the floor: constant variance, whatever the command
+    floor = signal_dependent_noise(0.0, 0.05, 1.0, 0.2, 2.0)
+    assert floor == pytest.approx(0.4)
 
 
 def test_fatigue_under_sustained_load_then_recovery_at_rest():
@@ -77,17 +83,19 @@ def test_participant_toml(tmp_path):
         load_participant(str(f))
     with pytest.raises(ConfigError):
         load_participant(str(tmp_path / "nope.toml"))
-    assert math.isfinite(ParticipantParams().fitts_a_s)
 
 
-def test_fatigue_bank_equals_the_scalar_model():
-    from fourarm.operator.motor import FatigueBank
+def test_fatigue_closed_form_of_one_euler_step():
+    """One step of eq. (Xia & Frey Law 2008) by hand: M_A = 0.2, M_F = 0.1, M_R = 0.7,
+    TL = 0.5, F = 0.01, R = 0.002, L_D = 10, dt = 0.01: C = min(10 * 0.3, 10 * 0.7) = 3."""
+    from fourarm.operator.motor import FatigueRates, fatigue_step
 
-    bank = FatigueBank([0.0150, 0.00589], [0.00149, 0.00058])
-    single = [ThreeCompartmentFatigue(0.0150, 0.00149), ThreeCompartmentFatigue(0.00589, 0.00058)]
-    for k in range(3000):
-        load = np.array([0.6, 0.3]) if k < 2000 else np.zeros(2)
-        bank.step(load, 0.05)
-        for f, a in zip(single, load, strict=True):
-            f.step(a, 0.05)
-    np.testing.assert_allclose(bank.capacity, [f.capacity for f in single], rtol=1e-12)
+    ma, mf, mr = fatigue_step(0.2, 0.1, 0.7, 0.5, 0.01, 0.002, FatigueRates(), 0.01)
+    da, df, dr = 3 - 0.01 * 0.2, 0.01 * 0.2 - 0.002 * 0.1, -3 + 0.002 * 0.1
+    want = np.array((0.2 + 0.01 * da, 0.1 + 0.01 * df, 0.7 + 0.01 * dr))
+    np.testing.assert_allclose((ma, mf, mr), want / want.sum(), rtol=1e-12)
+    # relaxing (TL < M_A) uses L_R, and recovery at rest is r = 15 times faster
+    ma, mf, mr = fatigue_step(0.2, 0.1, 0.7, 0.0, 0.01, 0.002, FatigueRates(l_r=5.0), 0.01)
+    da, df, dr = 5 * -0.2 - 0.01 * 0.2, 0.01 * 0.2 - 15 * 0.002 * 0.1, 1.0 + 15 * 0.002 * 0.1
+    want = np.array((0.2 + 0.01 * da, 0.1 + 0.01 * df, 0.7 + 0.01 * dr))
+    np.testing.assert_allclose((ma, mf, mr), want / want.sum(), rtol=1e-12)

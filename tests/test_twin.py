@@ -4,6 +4,7 @@ import mujoco
 import numpy as np
 import pytest
 
+from fourarm.control.telefunction import pose_map_uncoordinated
 from fourarm.errors import SimulationError
 from fourarm.operator.scripted import FixedPoseOperator, ScheduleOperator, feet_for_attractors
 from fourarm.params import load_params, params_from_dict
@@ -33,6 +34,36 @@ def test_forward_kinematics_matches_independent_dh():
             np.testing.assert_allclose(d.site_xpos[arm.ft_site], flange, atol=1e-6)
             z_mj = d.site_xmat[arm.ft_site].reshape(3, 3)[:, 2]
             np.testing.assert_allclose(z_mj, R_base @ T[:3, 2], atol=1e-9)
+
+
+def test_palm_jacobian_equals_mujoco_and_finite_differences():
+    """The compiled port's Jacobian (joint axes and anchors) equals mj_jacSite, and its
+    linear rows equal the finite-difference derivative of the palm position."""
+    from fourarm.sim import devices
+
+    p = load_params()
+    tw = DigitalTwin(p, with_object=False)
+    m, d = tw.model, tw.data
+    rng = np.random.default_rng(3)
+    jp, jr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+    for i, arm in enumerate(tw.arms):
+        lim = m.jnt_range[arm.joint_ids, 1]
+        for _ in range(10):
+            q = rng.uniform(-0.8 * lim, 0.8 * lim)
+            d.qpos[arm.qadr] = q
+            mujoco.mj_forward(m, d)
+            devices.palm_jacobian(tw.arrays, i)
+            J = tw.arrays.jacobian[i]
+            mujoco.mj_jacSite(m, d, jp, jr, arm.palm_site)
+            np.testing.assert_allclose(J[:3], jp[:, arm.dadr], atol=1e-12)
+            np.testing.assert_allclose(J[3:], jr[:, arm.dadr], atol=1e-12)
+            x0 = d.site_xpos[arm.palm_site].copy()
+            for c in range(7):
+                d.qpos[arm.qadr[c]] = q[c] + 1e-7
+                mujoco.mj_kinematics(m, d)
+                fd = (d.site_xpos[arm.palm_site] - x0) / 1e-7
+                d.qpos[arm.qadr[c]] = q[c]
+                np.testing.assert_allclose(J[:3, c], fd, atol=1e-6)
 
 
 def test_control_period_must_be_whole_physics_steps():
@@ -120,7 +151,10 @@ def test_fixed_foot_pose_drives_palm_to_eq8_attractor():
     loop.run()
     tel = loop.telemetry
     palms = loop.percept().palm_position_m
-    expected = np.array([loop.strategy.foot_attractor(loop.percept().xi[i])[0] for i in (0, 1)])
+    # eq. 8 by hand: x_d = Upsilon_p^U xi + x_o (roll and yaw zero: no dead-zone term)
+    Y = pose_map_uncoordinated(p.mapping)
+    felt = loop.percept().xi
+    expected = np.array([Y[:3] @ felt[i] + np.array(p.arm.attractor_offset_m) for i in (0, 1)])
     np.testing.assert_allclose(tel.attractor_m, expected)
     assert np.linalg.norm(palms - expected, axis=1).max() < 0.01
     # and the platforms really hold the commanded pose (within 1 mm / 0.01 rad)

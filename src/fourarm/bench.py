@@ -24,7 +24,12 @@ from pathlib import Path
 
 import numpy as np
 
+from fourarm.jit import jit, specialized
+from fourarm.operator import fastplan
+from fourarm.operator.participant import participant_tick
 from fourarm.params import STRATEGIES, load_params
+from fourarm.sim import devices, native
+from fourarm.sim.devices import TwinArrays
 
 
 def _cpu_model() -> str:
@@ -38,29 +43,30 @@ def _cpu_model() -> str:
 
 
 def _record(strategy: str, seconds: float):
-    """Observations and percepts of a short closed-loop trial with the default participant."""
+    """Observations and percept buffers of a short closed-loop trial with the default
+    participant (driven through its ``act``, which records what the strategy and the
+    participant saw at each tick)."""
     from fourarm.operator.participant import VirtualParticipant
     from fourarm.operator.population import ParticipantParams
+    from fourarm.percept import percept_buffer
     from fourarm.sim.loop import ClosedLoop
+    from fourarm.strategies import Observation
 
     p = load_params(strategy=strategy)
-    loop = ClosedLoop(p, VirtualParticipant(ParticipantParams(), p, 0), max_time_s=seconds)
+    vp = VirtualParticipant(ParticipantParams(), p, 0)
+    loop = ClosedLoop(p, vp, max_time_s=seconds)
     obs, percepts = [], []
-    step = loop.strategy.step
-    act = loop.operator.act
+    act = vp.act
 
-    def rec_step(state, o, dt):
-        obs.append(o)
-        return step(state, o, dt)
-
-    def rec_act(pc, rng):
-        percepts.append(pc)
+    def rec_act(pc, rng=None):
+        x = loop.state.x  # what this tick's strategy step read
+        obs.append(Observation(pc.t_s, *(a.copy() for a in x)))
+        percepts.append(percept_buffer(pc))
         return act(pc, rng)
 
-    loop.strategy.step = rec_step
-    loop.operator.act = rec_act
+    vp.act = rec_act
     loop.run()
-    return p, obs, percepts
+    return p, obs, np.array(percepts)
 
 
 def bench_ticks(seconds: float, repeats: int) -> dict:
@@ -97,110 +103,113 @@ def bench_ticks(seconds: float, repeats: int) -> dict:
     return out
 
 
-def bench_participant(seconds: float) -> dict:
-    """One step of the virtual participant, per control tick, over recorded percepts: its
-    planning layer once per planning period plus the legs every tick.
+@jit
+def _replay_participant(vp, bufs, rng, leg_rng, with_legs: bool) -> int:
+    """The participant alone over recorded percept buffers: ``participant_tick`` each tick
+    (``with_legs``), else only its planning layer once per period."""
+    foot = np.empty((2, 5))
+    for k in range(bufs.shape[0]):
+        if with_legs:
+            participant_tick(vp, bufs[k], rng, leg_rng, foot)
+        elif k % vp.plan_every == 0:
+            fastplan.plan(vp.plan, bufs[k], rng, leg_rng)
+    return bufs.shape[0]
 
-    Compiled (what trials run): blocks of 25 planning periods, each one compiled call
-    (``fastloop.replay_participant``, its call overhead included, ~0.2 µs per tick);
-    ``participant_us_median`` is the median over blocks of the per-tick cost,
-    ``participant_plan_us_median`` the same blocks without the legs per planning update,
-    ``participant_legs_us_median`` the difference per tick. The readable Python planning
-    layer (``VirtualParticipant.plan``), per update: ``participant_python_plan_us_median``,
-    with the compiled legs per tick: ``participant_python_us_median``."""
-    from fourarm.operator import fastplan
+
+def bench_participant(seconds: float) -> dict:
+    """One step of the virtual participant per control tick over recorded percepts, as
+    trials run it (``participant_tick``: the planning layer once per planning period, the
+    legs every tick), in blocks of 25 planning periods, each one compiled call (its call
+    overhead included); ``participant_us_median`` is the median over blocks of the per-tick
+    cost, ``participant_plan_us_median`` the planning layer alone per update,
+    ``participant_legs_us_median`` the difference per tick."""
     from fourarm.operator.participant import VirtualParticipant
     from fourarm.operator.population import ParticipantParams
-    from fourarm.sim.fastloop import legs_tick, replay_participant
 
-    p, _, percepts = _record("C+F", seconds)
-    bufs = np.array([fastplan.percept_buffer(pc) for pc in percepts])
-    xi = np.array([pc.xi for pc in percepts])
-    xid = np.array([pc.xi_dot for pc in percepts])
+    p, _, bufs = _record("C+F", seconds)
 
-    def compiled_blocks(with_legs: bool) -> tuple[list[float], int]:
+    def blocks(with_legs: bool) -> tuple[list[float], int]:
         vp = VirtualParticipant(ParticipantParams(), p, 0)
         every = vp.plan_every
-        block = max(every, min(25, len(percepts) // (2 * every)) * every)
-        s = fastplan.pack(vp, np.zeros(6), len(percepts) // every + 2)
-        scal, vec = vp.legs_constants()
-        fat = vp.fatigue
-        legs = (scal, vec, vp.activation, fat.m_a, fat.m_f, fat.m_r, fat.f, fat.r, vp.leg_acc)
+        block = max(every, min(25, len(bufs) // (2 * every)) * every)
         times = []
-        for k0 in range(0, len(percepts) - block + 1, block):
-            sl = slice(k0, k0 + block)
+        for k0 in range(0, len(bufs) - block + 1, block):
             t0 = time.perf_counter_ns()
-            replay_participant(s, bufs[sl], xi[sl], xid[sl], *legs, vp.rng, vp.leg_rng, every,
-                               with_legs)
+            _replay_participant(vp.model, bufs[k0:k0 + block], vp.rng, vp.leg_rng, with_legs)
             times.append((time.perf_counter_ns() - t0) / block / 1e3)
         return times, every
 
-    compiled_blocks(True)  # load the compiled code
-    with_legs, every = compiled_blocks(True)
-    plan_only, _ = compiled_blocks(False)
+    blocks(True)  # load the compiled code
+    blocks(False)
+    with_legs, every = blocks(True)
+    plan_only, _ = blocks(False)
     skip = min(2, len(with_legs) // 2)
     tick_us = float(np.median(with_legs[skip:]))
     plan_tick_us = float(np.median(plan_only[skip:]))
-    res = {"participant_us_median": tick_us, "participant_plan_us_median": plan_tick_us * every,
-           "participant_legs_us_median": tick_us - plan_tick_us,
-           "participant_plan_every_ticks": every}
-
-    vp = VirtualParticipant(ParticipantParams(), p, 0)
-    scal, vec = vp.legs_constants()
-    out = np.zeros((2, 5))
-    per_tick, plans = [], []
-    for k0 in range(0, len(percepts) - every + 1, every):
-        t0 = time.perf_counter_ns()
-        vp.plan(percepts[k0])
-        t1 = time.perf_counter_ns()
-        for j in range(every):
-            pc = percepts[k0 + j]
-            fat = vp.fatigue
-            legs_tick(pc.xi, pc.xi_dot, vp.xi_eq, scal, vec, vp.activation, fat.m_a, fat.m_f,
-                      fat.m_r, fat.f, fat.r, vp.leg_noise[j], out, vp.leg_acc)
-        t2 = time.perf_counter_ns()
-        plans.append(t1 - t0)
-        per_tick.append((t2 - t0) / every)
-    skip = min(20, len(per_tick) // 2)
-    res["participant_python_plan_us_median"] = float(np.median(plans[skip:]) / 1e3)
-    res["participant_python_us_median"] = float(np.median(per_tick[skip:]) / 1e3)
-    return res
+    return {"participant_us_median": tick_us, "participant_plan_us_median": plan_tick_us * every,
+            "participant_legs_us_median": tick_us - plan_tick_us,
+            "participant_plan_every_ticks": every}
 
 
 def bench_compiled_tick(seconds: float) -> float:
-    """The compiled closed-loop tick without the physics (ports, strategy, legs, log row),
-    per tick, in chunks of one planning period (µs)."""
+    """The compiled closed-loop tick without the physics (ports, strategy, participant, log
+    row), per tick, in chunks of one planning period (µs)."""
     from fourarm.operator.participant import VirtualParticipant
     from fourarm.operator.population import ParticipantParams
-    from fourarm.sim import fastloop
     from fourarm.sim.loop import ClosedLoop
+    from fourarm.trial.drive import run_participant
 
     p = load_params(strategy="C+F")
-    loop = ClosedLoop(p, VirtualParticipant(ParticipantParams(), p, 0), max_time_s=seconds)
-    loop.advance(loop.n_ticks // 2)  # a state in the middle of the task
-    drv, op = loop.fast_driver(), loop.operator
-    drv.gi[fastloop.G_SUBSTEPS] = 0  # physics off: the same tick again and again
-    noise = np.zeros((op.plan_every, 2, 2, 5))
+    vp = VirtualParticipant(ParticipantParams(), p, 0)
+    loop = ClosedLoop(p, vp, max_time_s=seconds)
+    every = vp.plan_every
+    ls = loop.state._replace(twin=loop.state.twin._replace(substeps=0))  # physics off
+    run = specialized(run_participant, ls, vp.model, every, loop.twin.rng, vp.rng, vp.leg_rng)
+    run(ls, vp.model, loop.n_ticks // 2, loop.twin.rng, vp.rng, vp.leg_rng)
     samples = []
     for _ in range(2000):
-        drv.ist[fastloop.I_LOG_N] = 0
+        ls.log_n[0] = 0
         t0 = time.perf_counter_ns()
-        drv.run(op.plan_every, None, noise, 0)
-        samples.append((time.perf_counter_ns() - t0) / op.plan_every)
+        run(ls, vp.model, every, loop.twin.rng, vp.rng, vp.leg_rng)
+        samples.append((time.perf_counter_ns() - t0) / every)
     return float(np.median(np.array(samples[100:])) / 1e3)
+
+
+@jit
+def replay_inputs(tw: TwinArrays, inputs: np.ndarray, n_ticks: int) -> None:
+    """Bare physics: the recorded ``ctrl`` and object wrench of each tick, then one control
+    period of ``mj_step`` calls (``devices.step_physics``), nothing else (the floor ``fourarm
+    bench`` compares a trial against)."""
+    nu = tw.ctrl.shape[0]
+    obj = tw.object_body
+    for k in range(n_ticks):
+        for r in range(nu):
+            tw.ctrl[r] = inputs[k, r]
+        if obj >= 0:
+            for r in range(6):
+                tw.xfrc_applied[obj, r] = inputs[k, nu + r]
+        devices.step_physics(tw)
+
+
+def _twin_on(tw, data, holder) -> TwinArrays:
+    """The twin's arrays over another ``MjData`` of the same model."""
+    holder.setdefault("pairs", []).append(native.register(tw.model, data))
+    return tw.arrays._replace(
+        data_ptr=data._address, qpos=data.qpos, qvel=data.qvel, ctrl=data.ctrl,
+        sensordata=data.sensordata, xfrc_applied=data.xfrc_applied,
+        scale_display_kg=np.zeros(1), clock_s=np.zeros(1))
 
 
 def _trial_against_physics(p, d: Path, k: int, max_time_s: float) -> dict:
     import copy
 
-    from fourarm.sim import fastloop
     from fourarm.trial.run import run_trial_to_dir
 
     cap: dict = {}
 
     def record(loop):
         cap["data0"] = copy.copy(loop.twin.data)
-        cap["inputs"] = loop.fast_driver().record_inputs()
+        cap["inputs"] = loop.record_inputs()
         cap["loop"] = loop
 
     t0 = time.perf_counter()
@@ -208,15 +217,12 @@ def _trial_against_physics(p, d: Path, k: int, max_time_s: float) -> dict:
     trial_wall = time.perf_counter() - t0
     loop = cap["loop"]
     n_ticks = loop.log.n
-    tw, d0, drv = loop.twin, cap["data0"], loop.fast_driver()
-    obj = tw.object_body if tw.has_object else -1
-    lazy = bool(drv.gi[fastloop.G_LAZY_SENSORS])
+    tw, d0 = loop.twin, cap["data0"]
     warm = copy.copy(d0)
-    fastloop.replay_inputs(tw.model._address, warm._address, warm.ctrl, warm.xfrc_applied,
-                           cap["inputs"], 1, obj, tw.substeps, lazy, drv.opt_flags)  # compile
+    replay_inputs(_twin_on(tw, warm, cap), cap["inputs"], 1)  # load the compiled code
+    arrays = _twin_on(tw, d0, cap)
     t0 = time.perf_counter()
-    fastloop.replay_inputs(tw.model._address, d0._address, d0.ctrl, d0.xfrc_applied,
-                           cap["inputs"], n_ticks, obj, tw.substeps, lazy, drv.opt_flags)
+    replay_inputs(arrays, cap["inputs"], n_ticks)
     physics = time.perf_counter() - t0
     sim_s = n_ticks * p.timing.control_dt_s
     return {"trial_sim_s": sim_s, "trial_wall_s": trial_wall, "physics_wall_s": physics,
@@ -336,7 +342,7 @@ def format_bench(r: dict) -> str:
                      f"{v['p99_us']:.1f}")
     keys = ["tick_us_median", "tick_us_p99", "participant_us_median",
             "participant_plan_us_median", "participant_legs_us_median",
-            "participant_python_plan_us_median", "compiled_tick_us_median", "trial_sim_s",
+            "compiled_tick_us_median", "trial_sim_s",
             "trial_wall_s", "trial_loop_wall_s", "physics_wall_s", "trial_over_physics_ratio",
             "loop_over_physics_ratio", "realtime_factor_1core", "mj_step_us", "study_trials",
             "study_trials_wall_s", "study_outside_trials_wall_s", "study_sim_s",

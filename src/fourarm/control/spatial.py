@@ -10,10 +10,10 @@ import math
 
 import numpy as np
 
-from fourarm.jit import jit
+from fourarm.jit import inline
 
 
-@jit
+@inline
 def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """a x b for 3-vectors."""
     a0, a1, a2 = a[0], a[1], a[2]
@@ -21,17 +21,17 @@ def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.array((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0))
 
 
-@jit
+@inline
 def dot3(a: np.ndarray, b: np.ndarray) -> float:
     return float(a[0] * b[0] + a[1] * b[1] + a[2] * b[2])
 
 
-@jit
+@inline
 def norm3(a: np.ndarray) -> float:
     return math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
 
 
-@jit
+@inline
 def quat_mul(p: np.ndarray, q: np.ndarray) -> np.ndarray:
     """Hamilton product p * q (wxyz)."""
     pw, px, py, pz = p[0], p[1], p[2], p[3]
@@ -44,13 +44,13 @@ def quat_mul(p: np.ndarray, q: np.ndarray) -> np.ndarray:
     ))
 
 
-@jit
+@inline
 def quat_conj(q: np.ndarray) -> np.ndarray:
     """Conjugate = inverse of a unit quaternion."""
     return np.array((q[0], -q[1], -q[2], -q[3]))
 
 
-@jit
+@inline
 def quat_from_axis_angle(v: np.ndarray) -> np.ndarray:
     """Unit quaternion of the rotation vector v (axis * angle, rad)."""
     th = norm3(v)
@@ -60,7 +60,7 @@ def quat_from_axis_angle(v: np.ndarray) -> np.ndarray:
     return np.array((math.cos(0.5 * th), s * v[0], s * v[1], s * v[2]))
 
 
-@jit
+@inline
 def quat_to_matrix(q: np.ndarray) -> np.ndarray:
     """Rotation matrix of a unit quaternion (wxyz)."""
     w, x, y, z = q[0], q[1], q[2], q[3]
@@ -71,7 +71,7 @@ def quat_to_matrix(q: np.ndarray) -> np.ndarray:
     ))
 
 
-@jit
+@inline
 def quat_rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     """R(q) v."""
     w, x, y, z = q[0], q[1], q[2], q[3]
@@ -86,14 +86,14 @@ def quat_rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     ))
 
 
-@jit
+@inline
 def palm_normal(q: np.ndarray) -> np.ndarray:
     """z_o: the third column of R(q) (the palm normal is the tool frame's z axis)."""
     w, x, y, z = q[0], q[1], q[2], q[3]
     return np.array((2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)))
 
 
-@jit
+@inline
 def clip_norm(v: np.ndarray, limit: float) -> np.ndarray:
     """v scaled down so that ||v|| <= limit (direction kept)."""
     n = norm3(v)
@@ -102,7 +102,7 @@ def clip_norm(v: np.ndarray, limit: float) -> np.ndarray:
     return v
 
 
-@jit
+@inline
 def deadzone(x: float, width: float) -> float:
     """Continuous dead zone: 0 inside [-width, width], shifted linear outside."""
     if x > width:

@@ -21,7 +21,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from fourarm.jit import jit
+from fourarm.jit import inline, jit
 from fourarm.params.geometry import SCREW_ANGLES_DEG
 from fourarm.percept import MODE_NAMES, P_MODE, P_PALMS, P_T, P_XI
 
@@ -179,33 +179,33 @@ def new_plan_state(pp, trained, plan_every: int, max_plans: int) -> PlanState:
 # expression afresh at every place it appears, which made the first compile slow.
 
 
-@jit
+@inline
 def _copy1(dst, src):
     for r in range(dst.shape[0]):
         dst[r] = src[r]
 
 
-@jit
+@inline
 def _copy2(dst, src):
     for i in range(dst.shape[0]):
         for r in range(dst.shape[1]):
             dst[i, r] = src[i, r]
 
 
-@jit
+@inline
 def _fill1(dst, value):
     for r in range(dst.shape[0]):
         dst[r] = value
 
 
-@jit
+@inline
 def _fill2(dst, value):
     for i in range(dst.shape[0]):
         for r in range(dst.shape[1]):
             dst[i, r] = value
 
 
-@jit
+@inline
 def _push(ring, iv, counter, values):
     """``DelayLine.push``: store ``values`` (1-D), return the ring row of the delayed value."""
     n = iv[counter]
@@ -216,12 +216,12 @@ def _push(ring, iv, counter, values):
     return oldest % cap
 
 
-@jit
+@inline
 def _norm3(a0, a1, a2):
     return math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
 
 
-@jit
+@inline
 def _mj_fraction(t0, dur, t):
     """Minimum-jerk fraction s(tau), tau = (t - t0) / dur clamped to [0, 1]: a move from x0
     to xf is at x0 + (xf - x0) s (``motor.minimum_jerk``, ``_Plan.at``)."""
@@ -229,7 +229,7 @@ def _mj_fraction(t0, dur, t):
     return math.pow(tau, 3.0) * (10 - 15 * tau + 6 * tau * tau)
 
 
-@jit
+@inline
 def _plan_at(pl, t, out):
     """``_Plan.at`` of a plan row into ``out`` (3,)."""
     if pl[P_DUR] <= 0:
@@ -241,7 +241,7 @@ def _plan_at(pl, t, out):
         out[r] = pl[P_X0 + r] + (pl[P_XF + r] - pl[P_X0 + r]) * s
 
 
-@jit
+@inline
 def _plan_set(pl, x0, xf, t0, dur):
     for r in range(3):
         pl[P_X0 + r] = x0[r]
@@ -250,24 +250,24 @@ def _plan_set(pl, x0, xf, t0, dur):
     pl[P_DUR] = dur
 
 
-@jit
+@inline
 def _plan_done(pl, t):
     return t >= pl[P_T0] + pl[P_DUR]
 
 
-@jit
+@inline
 def _move_time(c, distance):
     """``VirtualParticipant._move_time``: twice Fitts' time for a 2 cm target."""
     return (c[C_FITTS_A] + c[C_FITTS_B] * math.log2(abs(distance) / 0.02 + 1.0)) * 2.0
 
 
-@jit
+@inline
 def _kind(s):
     k = min(s.iv[I_STEP], s.iv[I_NSTEPS] - 1)
     return s.steps[k, 0], s.steps[k, 1]
 
 
-@jit
+@inline
 def _insert_step(s, kind, arg):
     """``steps.insert(step, (kind, arg))``."""
     n, at = s.iv[I_NSTEPS], s.iv[I_STEP]
@@ -279,7 +279,7 @@ def _insert_step(s, kind, arg):
     s.iv[I_NSTEPS] = n + 1
 
 
-@jit
+@inline
 def _advance(s, t):
     """``VirtualParticipant._advance``: the next sub-task."""
     _fill2(s.correction, 0.0)
@@ -295,19 +295,19 @@ def _advance(s, t):
         s.iv[I_DONE] = 1
 
 
-@jit
+@inline
 def _gaps(s, palms, obj):
     ext = s.fv[V_EXTENT]
     return palms[0, 1] - (obj[1] + ext), (obj[1] - ext) - palms[1, 1]
 
 
-@jit
+@inline
 def _lost(s, palms, obj):
     gl, gr = _gaps(s, palms, obj)
     return gl > 0.03 or gr > 0.03 or obj[2] - (palms[0, 2] + palms[1, 2]) / 2 < -0.06
 
 
-@jit
+@inline
 def _grip_targets(s, centre, out):
     g = s.c[C_H + 1] - s.fv[V_SQUEEZE]
     for r in range(3):
@@ -317,7 +317,7 @@ def _grip_targets(s, centre, out):
     out[1, 1] = centre[1] - g
 
 
-@jit
+@inline
 def _hold_targets(s, palms, out):
     if s.iv[I_OBJ_PLAN] == 0:
         _copy2(out, palms)
@@ -325,7 +325,7 @@ def _hold_targets(s, palms, out):
         _grip_targets(s, s.obj_plan[P_XF:P_XF + 3], out)
 
 
-@jit
+@inline
 def _goal(s, arg, obj, out):
     c = s.c
     if arg == A_FRONT:
@@ -342,7 +342,7 @@ def _goal(s, arg, obj, out):
         _copy1(out, obj)
 
 
-@jit
+@inline
 def _update_slip(s, palms, obj):
     """``VirtualParticipant._update_slip``."""
     fv, iv = s.fv, s.iv
@@ -368,7 +368,7 @@ def _update_slip(s, palms, obj):
 # ------------------------------------------------------------------ the sub-tasks
 
 
-@jit
+@inline
 def _do_grasp(s, t, palms, obj, coordinated, mode, felt_l, felt_r, targets):
     """``VirtualParticipant._do_grasp``."""
     c, iv, fv = s.c, s.iv, s.fv
@@ -435,7 +435,7 @@ def _do_grasp(s, t, palms, obj, coordinated, mode, felt_l, felt_r, targets):
         fv[V_SQUEEZE] = min(fv[V_SQUEEZE] + 0.03 * dt, 0.12)
 
 
-@jit
+@inline
 def _do_carry(s, t, palms, obj, arg, targets):
     """``VirtualParticipant._do_carry``."""
     iv, fv = s.iv, s.fv
@@ -482,7 +482,7 @@ def _do_carry(s, t, palms, obj, arg, targets):
     _grip_targets(s, target, targets)
 
 
-@jit
+@inline
 def _do_screws(s, rng, t, palms, obj, quat, targets):
     """``VirtualParticipant._do_screws``; returns the roll rate (rad/s)."""
     c, iv, fv = s.c, s.iv, s.fv
@@ -524,7 +524,7 @@ def _do_screws(s, rng, t, palms, obj, quat, targets):
     return 0.0
 
 
-@jit
+@inline
 def _do_release(s, t, palms, obj, mode, targets):
     """``VirtualParticipant._do_release``; returns whether to open the grasp (coordinated)."""
     c = s.c
@@ -549,14 +549,14 @@ def _do_release(s, t, palms, obj, mode, targets):
 # ------------------------------------------------------------------ the feet
 
 
-@jit
+@inline
 def _roll_for(c, rate):
     if rate == 0.0:
         return 0.0
     return math.copysign(c[C_ROLL_DZ] + abs(rate) / c[C_YU33], rate)
 
 
-@jit
+@inline
 def _feet_for_attractors(c, targets, xi):
     for i in range(2):
         xi[i, 0] = (targets[i, 1] - c[C_XO + 1]) / c[C_YU10]
@@ -566,12 +566,12 @@ def _feet_for_attractors(c, targets, xi):
         xi[i, 4] = 0.0
 
 
-@jit
+@inline
 def _sign(v):
     return 1.0 if v > 0 else (-1.0 if v < 0 else 0.0)
 
 
-@jit
+@inline
 def _equilibrium(s, t, targets, palms, obj, coordinated, mode, roll_rate, open_grasp, pro):
     """``VirtualParticipant._equilibrium``: the feet's equilibrium poses into ``s.xi_eq``."""
     c, iv, fv = s.c, s.iv, s.fv

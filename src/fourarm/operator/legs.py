@@ -65,6 +65,12 @@ def legs(c: LegConstants, s: LegState, xi: np.ndarray, xi_dot: np.ndarray,
     (2, 5), around the equilibrium command ``xi_eq`` (2, 5); ``noise`` (2, 2, 5) standard
     normals (multiplicative, floor). Updates activation, fatigue and the workload sums."""
     yaw = c.yaw_range_rad
+    # leaf arrays bound once: each access through a named tuple costs reference counting
+    k0, k_cap, d_time, mvc, floor = (c.stiffness_0, c.stiffness_cap, c.damping_time_s, c.mvc,
+                                     c.noise_floor)
+    f_rate, r_rate, rates = c.fatigue_rate_per_s, c.recovery_rate_per_s, c.fatigue
+    act, m_a, m_f, m_r = s.activation, s.m_active, s.m_fatigued, s.m_resting
+    gain, noise_k = c.stiffness_gain_at_mvc, c.motor_noise_k
     for i in range(2):
         # the foot's own range: internal rotation is small (left foot: negative yaw)
         internal, external = yaw, 2.0 * yaw
@@ -73,9 +79,9 @@ def legs(c: LegConstants, s: LegState, xi: np.ndarray, xi_dot: np.ndarray,
             eq = xi_eq[i, r]
             if r == 4:  # the command may aim past the range (pushing at the end stop)
                 eq = min(max(eq, lo - YAW_COMMAND_BEYOND_RAD), hi + YAW_COMMAND_BEYOND_RAD)
-            k = c.stiffness_0[r] * (1.0 + c.stiffness_gain_at_mvc * s.activation[i, r])
-            k = min(k, c.stiffness_cap[r])
-            d = c.damping_time_s[r] * k
+            k = k0[r] * (1.0 + gain * act[i, r])
+            k = min(k, k_cap[r])
+            d = d_time[r] * k
             if r >= 2:
                 d = min(d, ANKLE_DAMPING_CAP)
             foot_out[i, r] = k * (eq - xi[i, r]) - d * xi_dot[i, r]
@@ -85,23 +91,21 @@ def legs(c: LegConstants, s: LegState, xi: np.ndarray, xi_dot: np.ndarray,
             foot_out[i, 4] -= math.copysign(
                 YAW_STIFFENING_NM * (math.exp(over / YAW_STIFFENING_SCALE_RAD) - 1.0), x4)
         for r in range(5):
-            cap = c.mvc[r] * (s.m_active[i, r] + s.m_resting[i, r])
+            cap = mvc[r] * (m_a[i, r] + m_r[i, r])
             tau = min(max(foot_out[i, r], -cap), cap)
-            tau = signal_dependent_noise(tau, c.motor_noise_k, noise[i, 0, r],
-                                         c.noise_floor[r], noise[i, 1, r])
-            s.activation[i, r] = min(abs(tau) / c.mvc[r], 1.0)
+            tau = signal_dependent_noise(tau, noise_k, noise[i, 0, r], floor[r], noise[i, 1, r])
+            act[i, r] = min(abs(tau) / mvc[r], 1.0)
             foot_out[i, r] = tau
     min_capacity = 1e300
     for i in range(2):
         for r in range(5):
-            ma, mf, mr = fatigue_step(s.m_active[i, r], s.m_fatigued[i, r], s.m_resting[i, r],
-                                      s.activation[i, r], c.fatigue_rate_per_s[i, r],
-                                      c.recovery_rate_per_s[i, r], c.fatigue, c.dt_s)
-            s.m_active[i, r], s.m_fatigued[i, r], s.m_resting[i, r] = ma, mf, mr
+            ma, mf, mr = fatigue_step(m_a[i, r], m_f[i, r], m_r[i, r], act[i, r], f_rate[i, r],
+                                      r_rate[i, r], rates, c.dt_s)
+            m_a[i, r], m_f[i, r], m_r[i, r] = ma, mf, mr
             min_capacity = min(min_capacity, ma + mr)
     total = 0.0
     for i in range(2):
         for r in range(5):
-            total += s.activation[i, r]
+            total += act[i, r]
     s.effort_integral_s[0] += total * c.dt_s
     s.peak_fatigue[0] = max(s.peak_fatigue[0], 1.0 - min_capacity)

@@ -70,17 +70,14 @@ def participant_tick(vp: ParticipantModel, percept: np.ndarray, rng: np.random.G
     """One control tick of the participant on the percept buffer ``percept``: a planning update
     every ``plan_every`` ticks (it draws the legs' noise for the period), then the legs, which
     act on the platform pose felt now (mechanics, no delay). Writes ``foot_out`` (2, 5)."""
-    iv = vp.plan.iv
+    plan = vp.plan
+    iv = plan.iv
     k = iv[I_TICK] % vp.plan_every
     if k == 0:
-        fastplan.plan(vp.plan, percept, rng, leg_rng)
-    xi = np.empty((2, 5))
-    xi_dot = np.empty((2, 5))
-    for i in range(2):
-        for r in range(5):
-            xi[i, r] = percept[P_XI + 5 * i + r]
-            xi_dot[i, r] = percept[P_XID + 5 * i + r]
-    legs(vp.legs_c, vp.legs_s, xi, xi_dot, vp.plan.xi_eq, vp.plan.leg_noise[k], foot_out)
+        fastplan.plan(plan, percept, rng, leg_rng)
+    xi = percept[P_XI:P_XID].reshape((2, 5))
+    xi_dot = percept[P_XID:P_XID + 10].reshape((2, 5))
+    legs(vp.legs_c, vp.legs_s, xi, xi_dot, plan.xi_eq, plan.leg_noise[k], foot_out)
     iv[I_TICK] += 1
 
 

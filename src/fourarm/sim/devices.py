@@ -17,7 +17,7 @@ from typing import NamedTuple
 import mujoco
 import numpy as np
 
-from fourarm.jit import jit
+from fourarm.jit import inline
 from fourarm.sim import native
 from fourarm.strategies.state import Sensed
 
@@ -83,26 +83,28 @@ class TwinArrays(NamedTuple):
     t0_s: np.ndarray  # (1,) mjData.time at the end of the F/T calibration (trial time 0)
 
 
-@jit
+@inline
 def palm_jacobian(tw: TwinArrays, i: int) -> None:
     """``tw.jacobian[i]`` of the serial hinge chain from the joint axes and anchors of the same
     forward pass as the site pose: J_p = a x (p - anchor), J_r = a (what mj_jacSite computes,
     in another summation order)."""
+    # leaf arrays bound once: each access through a named tuple costs reference counting
+    xaxis, xanchor, site_xpos, joint = tw.xaxis, tw.xanchor, tw.site_xpos, tw.arm_joint
     ps = tw.palm_site[i]
     J = tw.jacobian[i]
     for c in range(7):
-        jn = tw.arm_joint[i, c]
-        ax, ay, az = tw.xaxis[jn, 0], tw.xaxis[jn, 1], tw.xaxis[jn, 2]
-        dx = tw.site_xpos[ps, 0] - tw.xanchor[jn, 0]
-        dy = tw.site_xpos[ps, 1] - tw.xanchor[jn, 1]
-        dz = tw.site_xpos[ps, 2] - tw.xanchor[jn, 2]
+        jn = joint[i, c]
+        ax, ay, az = xaxis[jn, 0], xaxis[jn, 1], xaxis[jn, 2]
+        dx = site_xpos[ps, 0] - xanchor[jn, 0]
+        dy = site_xpos[ps, 1] - xanchor[jn, 1]
+        dz = site_xpos[ps, 2] - xanchor[jn, 2]
         J[0, c] = ay * dz - az * dy
         J[1, c] = az * dx - ax * dz
         J[2, c] = ax * dy - ay * dx
         J[3, c], J[4, c], J[5, c] = ax, ay, az
 
 
-@jit
+@inline
 def read_arm(tw: TwinArrays, i: int, ft_noise: np.ndarray, x: Sensed,
              joints_rad: np.ndarray) -> None:
     """Arm ``i``'s port read: palm pose and twist (world frame), the processed F/T sample
@@ -111,38 +113,44 @@ def read_arm(tw: TwinArrays, i: int, ft_noise: np.ndarray, x: Sensed,
     into the world frame and signed as the force on the palm) and the joint angles."""
     palm_jacobian(tw, i)
     J = tw.jacobian[i]
+    qpos, qvel, qadr, dadr = tw.qpos, tw.qvel, tw.arm_qadr, tw.arm_dadr
+    vel, angvel, pos = x.palm_velocity_m_s, x.palm_angvel_rad_s, x.palm_position_m
+    site_xpos, site_xmat, sensordata = tw.site_xpos, tw.site_xmat, tw.sensordata
     qd = np.empty(7)
     for c in range(7):
-        qd[c] = tw.qvel[tw.arm_dadr[i, c]]
-        joints_rad[i, c] = tw.qpos[tw.arm_qadr[i, c]]
+        qd[c] = qvel[dadr[i, c]]
+        joints_rad[i, c] = qpos[qadr[i, c]]
     for r in range(6):
         s = 0.0
         for c in range(7):
             s += J[r, c] * qd[c]
         if r < 3:
-            x.palm_velocity_m_s[i, r] = s
+            vel[i, r] = s
         else:
-            x.palm_angvel_rad_s[i, r - 3] = s
+            angvel[i, r - 3] = s
     ps = tw.palm_site[i]
     for r in range(3):
-        x.palm_position_m[i, r] = tw.site_xpos[ps, r]
-    native.mat_to_quat(x.palm_quat_wxyz[i], tw.site_xmat, ps)
+        pos[i, r] = site_xpos[ps, r]
+    native.mat_to_quat(x.palm_quat_wxyz[i], site_xmat, ps)
     fs, fa = tw.ft_site[i], tw.ft_force_adr[i]
     mg = -GRAVITY_M_S2 * tw.tool_mass_kg
     alpha = tw.ft_filter_alpha
+    noise_std = tw.ft_noise_std_n
+    bias, bias_est = tw.ft_sensor_bias_n, tw.ft_bias_estimate_n
     filt = tw.ft_filtered_n[i]
     for r in range(3):
-        raw = tw.sensordata[fa + r] + tw.ft_sensor_bias_n[i, r]
-        if tw.ft_noise_std_n > 0:
-            raw += tw.ft_noise_std_n * ft_noise[r]
-        g_sensor = tw.site_xmat[fs, 6 + r] * mg  # R^T (0, 0, -m g)
-        filt[r] = (1.0 - alpha) * filt[r] + alpha * (raw + g_sensor - tw.ft_bias_estimate_n[i, r])
+        raw = sensordata[fa + r] + bias[i, r]
+        if noise_std > 0:
+            raw += noise_std * ft_noise[r]
+        g_sensor = site_xmat[fs, 6 + r] * mg  # R^T (0, 0, -m g)
+        filt[r] = (1.0 - alpha) * filt[r] + alpha * (raw + g_sensor - bias_est[i, r])
+    force = x.palm_force_n
     for r in range(3):
-        x.palm_force_n[i, r] = -(tw.site_xmat[fs, 3 * r] * filt[0] + tw.site_xmat[fs, 3 * r + 1]
-                                 * filt[1] + tw.site_xmat[fs, 3 * r + 2] * filt[2])
+        force[i, r] = -(site_xmat[fs, 3 * r] * filt[0] + site_xmat[fs, 3 * r + 1] * filt[1]
+                        + site_xmat[fs, 3 * r + 2] * filt[2])
 
 
-@jit
+@inline
 def command_arm(tw: TwinArrays, i: int, force_n: np.ndarray, torque_nm: np.ndarray,
                 joints_rad: np.ndarray) -> None:
     """Arm ``i``'s port write: tau = J^T W (§2.1) plus a null-space posture term, clipped to
@@ -151,89 +159,105 @@ def command_arm(tw: TwinArrays, i: int, force_n: np.ndarray, torque_nm: np.ndarr
     neither drifts nor disturbs the palm wrench. ``joints_rad`` (2, 7) are this tick's
     angles; the Jacobian is the one of this tick's read."""
     J = tw.jacobian[i]
-    if tw.null_age[i] <= 0:
+    null_age, projector = tw.null_age, tw.null_projector
+    if null_age[i] <= 0:
         jjt = J @ J.T
         for r in range(6):
             jjt[r, r] += PINV_DAMPING
         pinv = J.T @ np.linalg.inv(jjt)
-        tw.null_projector[i] = np.eye(7) - J.T @ pinv.T
-        tw.null_age[i] = NULLSPACE_REFRESH_TICKS
-    tw.null_age[i] -= 1
+        projector[i] = np.eye(7) - J.T @ pinv.T
+        null_age[i] = NULLSPACE_REFRESH_TICKS
+    null_age[i] -= 1
+    N = projector[i]
+    qvel, dadr, q_rest = tw.qvel, tw.arm_dadr, tw.q_rest_rad
+    ctrl, act, limit = tw.ctrl, tw.arm_actuator, tw.torque_limit_nm
+    k_ns, d_ns = tw.nullspace_k_nm_per_rad, tw.nullspace_d_nm_s_per_rad
     posture = np.empty(7)
     for c in range(7):
-        posture[c] = tw.nullspace_k_nm_per_rad * (tw.q_rest_rad[i, c] - joints_rad[i, c]) - \
-            tw.nullspace_d_nm_s_per_rad * tw.qvel[tw.arm_dadr[i, c]]
+        posture[c] = k_ns * (q_rest[i, c] - joints_rad[i, c]) - d_ns * qvel[dadr[i, c]]
     for c in range(7):
         tau = 0.0
         for r in range(3):
             tau += J[r, c] * force_n[r] + J[3 + r, c] * torque_nm[r]
         for k in range(7):
-            tau += tw.null_projector[i, c, k] * posture[k]
-        lim = tw.torque_limit_nm[i, c]
-        tw.ctrl[tw.arm_actuator[i, c]] = min(max(tau, -lim), lim)
+            tau += N[c, k] * posture[k]
+        lim = limit[i, c]
+        ctrl[act[i, c]] = min(max(tau, -lim), lim)
 
 
-@jit
+@inline
 def read_platforms(tw: TwinArrays, x: Sensed) -> None:
     """Both platforms' port read: xi and xi_dot (x, y, pitch, roll, yaw; m, rad)."""
+    qpos, qvel, qadr, dadr = tw.qpos, tw.qvel, tw.platform_qadr, tw.platform_dadr
+    xi, xi_dot = x.xi, x.xi_dot
     for i in range(2):
         for r in range(5):
-            x.xi[i, r] = tw.qpos[tw.platform_qadr[i, r]]
-            x.xi_dot[i, r] = tw.qvel[tw.platform_dadr[i, r]]
+            xi[i, r] = qpos[qadr[i, r]]
+            xi_dot[i, r] = qvel[dadr[i, r]]
 
 
-@jit
+@inline
 def command_platform(tw: TwinArrays, i: int, xi: np.ndarray, tau_nm: np.ndarray) -> None:
     """Platform ``i``'s port write: tau_M,c plus the firmware's virtual walls near the joint
     limits (``xi`` (5,) the pose they act on), clipped to the motors' effort limits."""
+    start, stiffness, effort = (tw.platform_wall_start, tw.platform_wall_stiffness,
+                                tw.platform_effort_limit)
+    ctrl, motor = tw.ctrl, tw.platform_motor
     for r in range(5):
         xv = xi[r]
-        over = abs(xv) - tw.platform_wall_start[r]
+        over = abs(xv) - start[r]
         sign = 1.0 if xv > 0 else (-1.0 if xv < 0 else 0.0)
-        wall = -sign * tw.platform_wall_stiffness[r] * over if over > 0 else 0.0
-        lim = tw.platform_effort_limit[r]
-        tw.ctrl[tw.platform_motor[i, r]] = min(max(tau_nm[r] + wall, -lim), lim)
+        wall = -sign * stiffness[r] * over if over > 0 else 0.0
+        lim = effort[r]
+        ctrl[motor[i, r]] = min(max(tau_nm[r] + wall, -lim), lim)
 
 
-@jit
+@inline
 def apply_feet(tw: TwinArrays, foot: np.ndarray) -> None:
     """The operator's forces (x, y: N) and torques (pitch, roll, yaw: N·m) on the platform
     joints (2, 5); a non-finite value counts as 0 (and is written back as 0)."""
+    ctrl, actuator = tw.ctrl, tw.platform_foot
     for i in range(2):
         for r in range(5):
             if not math.isfinite(foot[i, r]):
                 foot[i, r] = 0.0
-            tw.ctrl[tw.platform_foot[i, r]] = foot[i, r]
+            ctrl[actuator[i, r]] = foot[i, r]
 
 
-@jit
+@inline
 def apply_object_wrench(tw: TwinArrays, wrench: np.ndarray) -> None:
     """The hands' force (N) and torque (N·m) on the object, world frame, at its centre of
     mass; a non-finite value counts as 0."""
-    if tw.object_body >= 0:
+    obj = tw.object_body
+    if obj >= 0:
+        xfrc = tw.xfrc_applied
         for r in range(6):
-            tw.xfrc_applied[tw.object_body, r] = wrench[r] if math.isfinite(wrench[r]) else 0.0
+            xfrc[obj, r] = wrench[r] if math.isfinite(wrench[r]) else 0.0
 
 
-@jit
+@inline
 def step_physics(tw: TwinArrays) -> None:
     """One control period: ``substeps`` mj_step calls with the controls held, then the scale's
     display filter. With ``lazy_sensors`` the sensors (the F/T sensors' extra
     post-constraint pass, the scale) are computed only on the last step, the only one whose
     readings a control tick uses; sensors never act on the dynamics, so the trajectory is the
     same (tested)."""
-    base = tw.disable_flags[0]
-    for s in range(tw.substeps):
-        if tw.lazy_sensors:
-            tw.disable_flags[0] = base if s == tw.substeps - 1 else base | SENSOR_OFF
-        native.mj_step(tw.model_ptr, tw.data_ptr)
-        tw.clock_s[0] += tw.physics_dt_s  # what mj_step does to mjData.time
-    tw.disable_flags[0] = base
+    flags, clock = tw.disable_flags, tw.clock_s
+    base = flags[0]
+    n, lazy, dt = tw.substeps, tw.lazy_sensors, tw.physics_dt_s
+    model, data = tw.model_ptr, tw.data_ptr
+    for s in range(n):
+        if lazy:
+            flags[0] = base if s == n - 1 else base | SENSOR_OFF
+        native.mj_step(model, data)
+        clock[0] += dt  # what mj_step does to mjData.time
+    flags[0] = base
     raw = tw.sensordata[tw.scale_adr] / GRAVITY_M_S2
-    tw.scale_display_kg[0] += tw.scale_alpha * (raw - tw.scale_display_kg[0])
+    display = tw.scale_display_kg
+    display[0] += tw.scale_alpha * (raw - display[0])
 
 
-@jit
+@inline
 def trial_time_s(tw: TwinArrays) -> float:
     """Trial time (s): zero once the F/T bias calibration is done."""
     return tw.clock_s[0] - tw.t0_s[0]

@@ -23,7 +23,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from fourarm.jit import jit
+from fourarm.jit import inline, jit, specialized
 from fourarm.params.geometry import rest_palm_positions
 from fourarm.params.model import Params
 from fourarm.percept import (
@@ -85,33 +85,37 @@ class LoopState(NamedTuple):
     ft_noise: np.ndarray  # (2, 3) this tick's F/T noise (standard normals)
 
 
-@jit
+@inline
 def draw_ft_noise(ls: LoopState, rng: np.random.Generator) -> None:
     """This tick's F/T noise: six standard normals from the twin's stream (only where the
     sensor model has noise)."""
     if ls.twin.ft_noise_std_n > 0:
+        noise = ls.ft_noise
         for i in range(2):
             for r in range(3):
-                ls.ft_noise[i, r] = rng.standard_normal()
+                noise[i, r] = rng.standard_normal()
 
 
-@jit
+@inline
 def write_percept(ls: LoopState) -> None:
     """What the operator perceives now: palms and object (seen), the scale display, the
     platforms (felt) and their motors' torque on the feet, the time and the mode display."""
     b, tw, x = ls.percept, ls.twin, ls.x
+    pos, xi, xi_dot = x.palm_position_m, x.xi, x.xi_dot
+    tau_m = ls.out.platform_torque_command
+    xpos, xquat = tw.xpos, tw.xquat
     obj = tw.object_body
     for i in range(2):
         for r in range(3):
-            b[P_PALMS + 3 * i + r] = x.palm_position_m[i, r]
+            b[P_PALMS + 3 * i + r] = pos[i, r]
         for r in range(5):
-            b[P_XI + 5 * i + r] = x.xi[i, r]
-            b[P_XID + 5 * i + r] = x.xi_dot[i, r]
-            b[P_TAU + 5 * i + r] = ls.out.platform_torque_command[i, r]
+            b[P_XI + 5 * i + r] = xi[i, r]
+            b[P_XID + 5 * i + r] = xi_dot[i, r]
+            b[P_TAU + 5 * i + r] = tau_m[i, r]
     for r in range(3):
-        b[P_OBJ + r] = tw.xpos[obj, r] if obj >= 0 else np.nan
+        b[P_OBJ + r] = xpos[obj, r] if obj >= 0 else np.nan
     for r in range(4):
-        b[P_QUAT + r] = tw.xquat[obj, r] if obj >= 0 else (1.0 if r == 0 else 0.0)
+        b[P_QUAT + r] = xquat[obj, r] if obj >= 0 else (1.0 if r == 0 else 0.0)
     b[P_SCALE] = tw.scale_display_kg[0]
     b[P_T] = devices.trial_time_s(tw)
     b[P_MODE] = ls.s.mode[0]
@@ -121,26 +125,35 @@ def write_percept(ls: LoopState) -> None:
 def control_half(ls: LoopState) -> None:
     """Ports read -> strategy tick (or hold) -> joint and platform torques written; then the
     percept. The F/T noise of the tick is ``ls.ft_noise``."""
-    tw = ls.twin
+    tw, x, out, joints = ls.twin, ls.x, ls.out, ls.joints_rad
     for i in range(2):
-        devices.read_arm(tw, i, ls.ft_noise[i], ls.x, ls.joints_rad)
-    devices.read_platforms(tw, ls.x)
-    tick(ls.k, ls.s, ls.x, ls.control_dt_s, ls.out)
+        devices.read_arm(tw, i, ls.ft_noise[i], x, joints)
+    devices.read_platforms(tw, x)
+    tick(ls.k, ls.s, x, ls.control_dt_s, out)
+    force, torque = out.force_control_n, out.torque_control_nm
     for i in range(2):
-        devices.command_arm(tw, i, ls.out.force_control_n[i], ls.out.torque_control_nm[i],
-                            ls.joints_rad)
+        devices.command_arm(tw, i, force[i], torque[i], joints)
+    xi, tau_m = x.xi, out.platform_torque_command
     for i in range(2):
-        devices.command_platform(tw, i, ls.x.xi[i], ls.out.platform_torque_command[i])
+        devices.command_platform(tw, i, xi[i], tau_m[i])
     write_percept(ls)
 
 
-@jit
+@inline
 def write_log_row(ls: LoopState) -> None:
     """One row of the trial log at the indices of :mod:`fourarm.sim.log_schema`."""
     n = ls.log_n[0]
-    if n >= ls.log.shape[0]:
+    log = ls.log
+    if n >= log.shape[0]:
         return
-    row, tw, x, out = ls.log[n], ls.twin, ls.x, ls.out
+    row = log[n]
+    tw, x, out = ls.twin, ls.x, ls.out
+    # leaf arrays bound once: each access through a named tuple costs reference counting
+    pos, vel, quat, xi = x.palm_position_m, x.palm_velocity_m_s, x.palm_quat_wxyz, x.xi
+    f_meas, f_des = out.force_normal_meas_n, out.force_normal_des_n
+    attractor, v_des = out.attractor_m, out.palm_velocity_desired_m_s
+    tau_d, tau_m = out.platform_torque_reflected, out.platform_torque_command
+    foot, joints, hand = ls.foot, ls.joints_rad, ls.hand
     obj = tw.object_body
     mode = ls.s.mode[0]
     row[L.T_S] = devices.trial_time_s(tw)
@@ -148,43 +161,46 @@ def write_log_row(ls: LoopState) -> None:
     row[L.COORDINATED_FLAG] = 1.0 if (mode == COORDINATED or mode == RELEASED) else 0.0
     row[L.INPUT_VALID] = 1.0 if out.input_valid[0] else 0.0
     if obj >= 0:
+        xpos, xquat = tw.xpos, tw.xquat
         for r in range(3):
-            row[L.OBJECT_POSITION + r] = tw.xpos[obj, r]
+            row[L.OBJECT_POSITION + r] = xpos[obj, r]
         for r in range(4):
-            row[L.OBJECT_QUAT + r] = tw.xquat[obj, r]
+            row[L.OBJECT_QUAT + r] = xquat[obj, r]
     row[L.SCALE_KG] = tw.scale_display_kg[0]
     row[L.SCREWS_DONE] = ls.screws_done[0]
     for r in range(6):
-        row[L.HAND_WRENCH + r] = ls.hand[r]
+        row[L.HAND_WRENCH + r] = hand[r]
     for i in range(2):
-        row[L.FORCE_MEAS[i]] = out.force_normal_meas_n[i]
-        row[L.FORCE_DES[i]] = out.force_normal_des_n[i]
+        row[L.FORCE_MEAS[i]] = f_meas[i]
+        row[L.FORCE_DES[i]] = f_des[i]
         for r in range(3):
-            row[L.PALM_X[i] + r] = x.palm_position_m[i, r]
-            row[L.ATTRACTOR[i] + r] = out.attractor_m[i, r]
-            row[L.VEL_DESIRED[i] + r] = out.palm_velocity_desired_m_s[i, r]
-            row[L.PALM_VEL[i] + r] = x.palm_velocity_m_s[i, r]
-        qw, qx, qy, qz = (x.palm_quat_wxyz[i, 0], x.palm_quat_wxyz[i, 1],
-                          x.palm_quat_wxyz[i, 2], x.palm_quat_wxyz[i, 3])
+            row[L.PALM_X[i] + r] = pos[i, r]
+            row[L.ATTRACTOR[i] + r] = attractor[i, r]
+            row[L.VEL_DESIRED[i] + r] = v_des[i, r]
+            row[L.PALM_VEL[i] + r] = vel[i, r]
+        qw, qx, qy, qz = quat[i, 0], quat[i, 1], quat[i, 2], quat[i, 3]
         row[L.PALM_NORMAL[i]] = 2 * (qx * qz + qw * qy)
         row[L.PALM_NORMAL[i] + 1] = 2 * (qy * qz - qw * qx)
         row[L.PALM_NORMAL[i] + 2] = 1 - 2 * (qx ** 2 + qy ** 2)
         for r in range(7):
-            row[L.JOINTS[i] + r] = ls.joints_rad[i, r]
+            row[L.JOINTS[i] + r] = joints[i, r]
         for r in range(5):
-            row[L.XI[i] + r] = x.xi[i, r]
-            row[L.TAU_D[i] + r] = out.platform_torque_reflected[i, r]
-            row[L.TAU_M[i] + r] = out.platform_torque_command[i, r]
-            row[L.FOOT[i] + r] = ls.foot[i, r]
+            row[L.XI[i] + r] = xi[i, r]
+            row[L.TAU_D[i] + r] = tau_d[i, r]
+            row[L.TAU_M[i] + r] = tau_m[i, r]
+            row[L.FOOT[i] + r] = foot[i, r]
     ls.log_mode[n] = mode
     ls.log_n[0] = n + 1
-    if n < ls.inputs.shape[0]:
-        nu = tw.ctrl.shape[0]
+    inputs = ls.inputs
+    if n < inputs.shape[0]:
+        ctrl = tw.ctrl
+        nu = ctrl.shape[0]
         for r in range(nu):
-            ls.inputs[n, r] = tw.ctrl[r]
+            inputs[n, r] = ctrl[r]
         if obj >= 0:
+            xfrc = tw.xfrc_applied
             for r in range(6):
-                ls.inputs[n, nu + r] = tw.xfrc_applied[obj, r]
+                inputs[n, nu + r] = xfrc[obj, r]
 
 
 @jit
@@ -251,7 +267,7 @@ def _per_tick_driver(loop: ClosedLoop, max_ticks: int) -> int:
             hf, ht = hands()
             ls.hand[:3], ls.hand[3:] = hf, ht
         ls.screws_done[0] = getattr(op, "screws_done", 0)
-        next_tick(ls, loop.twin.rng)
+        loop.compiled(next_tick, ls, loop.twin.rng)
         loop.tick_count += 1
         n += 1
         if getattr(op, "done", False):
@@ -300,6 +316,7 @@ class ClosedLoop:
             log_n=np.zeros(1, dtype=np.int64), percept=np.zeros(N_P),
             inputs=np.zeros((0, 0)), ft_noise=np.zeros((2, 3)))
         self.log = TrialLog(self.state)
+        self._specialized: dict = {}
         begin(self.state, tw.rng)
 
     # ------------------------------------------------------------------ views
@@ -334,6 +351,15 @@ class ClosedLoop:
         return inputs
 
     # ------------------------------------------------------------------ running
+
+    def compiled(self, dispatcher, *args):
+        """Call the compiled ``dispatcher`` with ``args`` through its machine code for their
+        types, looked up once per loop (:func:`fourarm.jit.specialized`): a driver calls it
+        tick after tick with the same loop state."""
+        fn = self._specialized.get(dispatcher)
+        if fn is None:
+            fn = self._specialized[dispatcher] = specialized(dispatcher, *args)
+        return fn(*args)
 
     def advance(self, max_ticks: int) -> int:
         """Up to ``max_ticks`` ticks, stopping early at the time limit or when the operator is

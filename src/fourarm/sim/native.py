@@ -17,7 +17,7 @@ import mujoco
 import numpy as np
 from numba import config, types
 
-from fourarm.jit import jit
+from fourarm.jit import inline
 
 PYTHON_MODE = bool(config.DISABLE_JIT)
 _loaded: bool | None = None
@@ -50,12 +50,12 @@ class _Pair:
         self.model, self.data = model, data
 
 
-def register(model, data, owner) -> None:
-    """Let :func:`mj_step` find ``model`` and ``data`` by address in Python mode (for as long
-    as ``owner`` lives)."""
+def register(model, data) -> _Pair:
+    """Let :func:`mj_step` find ``model`` and ``data`` by address in Python mode, for as long
+    as the caller keeps the returned object."""
     pair = _Pair(model, data)
-    owner._native_pair = pair
     _DATA[data._address] = pair
+    return pair
 
 
 if PYTHON_MODE:
@@ -70,12 +70,12 @@ else:
     _mj_step = types.ExternalFunction("mj_step", types.void(types.intp, types.intp))
     _mju_mat2quat = types.ExternalFunction("mju_mat2Quat", types.void(types.intp, types.intp))
 
-    @jit
+    @inline
     def mj_step(model_ptr: int, data_ptr: int) -> None:
         """One physics step (``mujoco.mj_step``) of the model and data at these addresses."""
         _mj_step(model_ptr, data_ptr)
 
-    @jit
+    @inline
     def mat_to_quat(quat_out: np.ndarray, xmat: np.ndarray, row: int) -> None:
         """``quat_out`` (4,) wxyz of the rotation matrix ``xmat[row]`` (9,), as
         ``mujoco.mju_mat2Quat``."""

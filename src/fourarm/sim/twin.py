@@ -159,7 +159,7 @@ class DigitalTwin:
             build_mjcf(params, with_object=with_object, extra_bodies=extra_bodies))
         self.data = d = mujoco.MjData(self.model)
         native.ensure_loaded()
-        native.register(m, d, self)
+        self._native = native.register(m, d)
         self.rng = np.random.default_rng(seed)
         self.arms = [SimArm(self, i) for i in range(2)]
         self.platforms = [SimPlatform(self, i) for i in range(2)]

@@ -6,11 +6,11 @@ from __future__ import annotations
 import numpy as np
 
 from fourarm.control import laws
-from fourarm.jit import jit
+from fourarm.jit import inline
 from fourarm.strategies.state import Sensed, StrategyConstants, StrategyState, TickOutput
 
 
-@jit
+@inline
 def arm_command(k: StrategyConstants, s: StrategyState, x: Sensed, i: int,
                 v_desired: np.ndarray, omega_h_world: np.ndarray, speed_limit_m_s: float,
                 dt_s: float, out: TickOutput) -> None:
@@ -20,10 +20,11 @@ def arm_command(k: StrategyConstants, s: StrategyState, x: Sensed, i: int,
     v = laws.saturate_speed(v_desired, speed_limit_m_s)
     v = laws.limit_descent(v, x.palm_position_m[i, 2], k.min_height_m, dt_s)
     out.palm_velocity_desired_m_s[i] = v
-    e = laws.damping_direction(s.damping_dir[i], v, k.damping_basis_min_speed_m_s)
-    s.damping_dir[i] = e
+    basis = s.damping_dir
+    e = laws.damping_direction(basis[i], v, k.damping_basis_min_speed_m_s)
+    basis[i] = e
     out.force_control_n[i] = laws.ds_impedance_force(
-        v, x.palm_velocity_m_s[i], s.damping_dir[i], k.d1_n_s_per_m, k.d2_n_s_per_m)
+        v, x.palm_velocity_m_s[i], basis[i], k.d1_n_s_per_m, k.d2_n_s_per_m)
     torque, omega_d = laws.orientation_command(
         x.palm_quat_wxyz[i], out.palm_normal_desired[i], omega_h_world,
         x.palm_angvel_rad_s[i], k.orientation_stiffness, k.orientation_damping,
@@ -32,7 +33,7 @@ def arm_command(k: StrategyConstants, s: StrategyState, x: Sensed, i: int,
     out.palm_angvel_desired_rad_s[i] = omega_d
 
 
-@jit
+@inline
 def hold(k: StrategyConstants, x: Sensed, out: TickOutput) -> None:
     """The safe command on a bad sample: no desired motion, no reflected torque, only damping
     on whatever feedback is finite (arms: -d2 v, -D_o omega; platforms: -D_M xi_dot, within
@@ -42,24 +43,24 @@ def hold(k: StrategyConstants, x: Sensed, out: TickOutput) -> None:
     out.squeeze_rate_m_s[0] = 0.0
     out.distance_norm_m[0] = np.nan
     out.release_distance_m[0] = np.nan
+    out.force_normal_meas_n[:] = np.nan
+    out.force_normal_des_n[:] = 0.0
+    out.force_window_mean_n[:] = np.nan
+    out.self_rotation_rad_s[:] = 0.0
+    out.palm_velocity_desired_m_s[:] = 0.0
+    out.palm_angvel_desired_rad_s[:] = 0.0
+    out.attractor_m[:] = np.nan
+    out.palm_normal_desired[:] = k.palm_normal_desired
+    out.platform_torque_reflected[:] = 0.0
+    vel, angvel, xi_dot = x.palm_velocity_m_s, x.palm_angvel_rad_s, x.xi_dot
+    force, torque, plat = out.force_control_n, out.torque_control_nm, out.platform_torque_command
+    d_o, d_m, effort = k.orientation_damping, k.platform_damping, k.effort_limit
     for i in range(2):
-        out.force_normal_meas_n[i] = np.nan
-        out.force_normal_des_n[i] = 0.0
-        out.force_window_mean_n[i] = np.nan
-        out.self_rotation_rad_s[i] = 0.0
         for r in range(3):
-            v = x.palm_velocity_m_s[i, r]
-            w = x.palm_angvel_rad_s[i, r]
-            out.palm_velocity_desired_m_s[i, r] = 0.0
-            out.palm_angvel_desired_rad_s[i, r] = 0.0
-            out.attractor_m[i, r] = np.nan
-            out.palm_normal_desired[i, r] = k.palm_normal_desired[i, r]
-            out.force_control_n[i, r] = -k.d2_n_s_per_m * (v if np.isfinite(v) else 0.0)
-            out.torque_control_nm[i, r] = -k.orientation_damping[r] * (
-                w if np.isfinite(w) else 0.0)
+            v, w = vel[i, r], angvel[i, r]
+            force[i, r] = -k.d2_n_s_per_m * (v if np.isfinite(v) else 0.0)
+            torque[i, r] = -d_o[r] * (w if np.isfinite(w) else 0.0)
         for r in range(5):
-            xd = x.xi_dot[i, r]
-            out.platform_torque_reflected[i, r] = 0.0
-            m = -k.platform_damping[r] * (xd if np.isfinite(xd) else 0.0)
-            out.platform_torque_command[i, r] = min(max(m, -k.effort_limit[r]),
-                                                    k.effort_limit[r])
+            xd = xi_dot[i, r]
+            m = -d_m[r] * (xd if np.isfinite(xd) else 0.0)
+            plat[i, r] = min(max(m, -effort[r]), effort[r])

@@ -12,7 +12,7 @@ import math
 import numpy as np
 
 from fourarm.control import laws
-from fourarm.jit import jit
+from fourarm.jit import inline
 from fourarm.strategies import haptics
 from fourarm.strategies.individual import map_pose, palms_separated
 from fourarm.strategies.state import (
@@ -26,41 +26,44 @@ from fourarm.strategies.state import (
 )
 
 
-@jit
+@inline
 def center_command(k: StrategyConstants, xi_j: np.ndarray, distance_latched_m: np.ndarray,
                    center_out: np.ndarray) -> tuple[float, float]:
     """Eq. 21 from foot j: writes x_d^C (3,) without the latched offset and returns
     (xdot_h m/s, omega_h rad/s), both bounded. x_o^C = x_o^R - x_0^D / 2 (Appendix B;
     x_o^L + x_0^D / 2 when j = L)."""
-    Y = k.pose_map_coordinated
+    Y, offset = k.pose_map_coordinated, k.attractor_offset_m
+    roll_dz, yaw_dz = k.roll_deadzone_rad, k.yaw_deadzone_rad
     half = -0.5 if k.dominant_foot == RIGHT else 0.5
     for r in range(3):
-        center_out[r] = (map_pose(Y, xi_j, k.roll_deadzone_rad, k.yaw_deadzone_rad, r)
-                         + k.attractor_offset_m[r] + half * distance_latched_m[r])
-    squeeze = map_pose(Y, xi_j, k.roll_deadzone_rad, k.yaw_deadzone_rad, 3)
-    omega = map_pose(Y, xi_j, k.roll_deadzone_rad, k.yaw_deadzone_rad, 4)
+        center_out[r] = (map_pose(Y, xi_j, roll_dz, yaw_dz, r) + offset[r]
+                         + half * distance_latched_m[r])
+    squeeze = map_pose(Y, xi_j, roll_dz, yaw_dz, 3)
+    omega = map_pose(Y, xi_j, roll_dz, yaw_dz, 4)
     sl, ol = k.squeeze_speed_limit_m_s, k.self_rotation_limit_rad_s
     return min(max(squeeze, -sl), sl), min(max(omega, -ol), ol)
 
 
-@jit
+@inline
 def latch(k: StrategyConstants, s: StrategyState, x: Sensed, distance_m: np.ndarray) -> None:
     """At the grasp (Figure 4): latch x_0^D = P x^D (eq. 19; P zeroes x and z, lab code) and,
     with ``latch_center_offset`` (reading 8), the offset that keeps the palms' centre where it
     is when coordination starts."""
     s.has_grasped_once[0] = True
+    latched, offset, projection = s.distance_latched_m, s.center_offset_m, k.distance_projection
     for r in range(3):
-        s.distance_latched_m[r] = k.distance_projection[r] * distance_m[r]
+        latched[r] = projection[r] * distance_m[r]
     if k.latch_center_offset:
         c = np.empty(3)
-        center_command(k, x.xi[k.dominant_foot], s.distance_latched_m, c)
+        center_command(k, x.xi[k.dominant_foot], latched, c)
+        pos = x.palm_position_m
         for r in range(3):
-            s.center_offset_m[r] = 0.5 * (x.palm_position_m[0, r] + x.palm_position_m[1, r]) - c[r]
+            offset[r] = 0.5 * (pos[0, r] + pos[1, r]) - c[r]
     else:
-        s.center_offset_m[:] = 0.0
+        offset[:] = 0.0
 
 
-@jit
+@inline
 def coordinated(k: StrategyConstants, s: StrategyState, x: Sensed, grasped: bool,
                 distance_m: np.ndarray, v_d: np.ndarray, w_h: np.ndarray,
                 out: TickOutput) -> float:
@@ -68,21 +71,22 @@ def coordinated(k: StrategyConstants, s: StrategyState, x: Sensed, grasped: bool
     rendered torques, attractors and desired normals into ``out``. Returns xdot_h (m/s)."""
     j = k.dominant_foot
     held = grasped and s.mode[0] == COORDINATED
+    latched, offset, pos = s.distance_latched_m, s.center_offset_m, x.palm_position_m
     c = np.empty(3)
-    squeeze, omega_h = center_command(k, x.xi[j], s.distance_latched_m, c)
+    squeeze, omega_h = center_command(k, x.xi[j], latched, c)
     for r in range(3):
-        c[r] += s.center_offset_m[r]  # eq. 21 + the latched offset (reading 8)
+        c[r] += offset[r]  # eq. 21 + the latched offset (reading 8)
     if c[2] < k.min_height_m:
         c[2] = k.min_height_m
     # eq. 19: the desired distance, x_0^D while the grasp holds, else the current one
-    x_dd = s.distance_latched_m.copy() if held else k.distance_projection * distance_m
+    x_dd = latched.copy() if held else k.distance_projection * distance_m
     nd = math.sqrt(x_dd[0] * x_dd[0] + x_dd[1] * x_dd[1] + x_dd[2] * x_dd[2])
     n_l = x_dd / nd if nd > 1e-9 else k.palm_normal_desired[LEFT].copy()  # eq. 18
     n_r = -n_l
     separated = palms_separated(k, distance_m, n_l)
     x_c = np.empty(3)
     for r in range(3):
-        x_c[r] = 0.5 * (x.palm_position_m[0, r] + x.palm_position_m[1, r])  # eq. 14
+        x_c[r] = 0.5 * (pos[0, r] + pos[1, r])  # eq. 14
     v_c = laws.linear_ds(k.center_gain_per_s, c, x_c)  # eq. 16
     v_dd = laws.linear_ds(k.distance_gain_per_s, x_dd, distance_m)
     if squeeze > 0.0 and not separated:  # squeeze only while the palms are apart (lab code)
@@ -92,25 +96,26 @@ def coordinated(k: StrategyConstants, s: StrategyState, x: Sensed, grasped: bool
         f_l, f_r = laws.modulated_target_forces(
             v_c, n_l, n_r, k.d1_n_s_per_m, k.d1_n_s_per_m, k.target_force_coordinated_n,
             k.modulation_a_n, k.modulation_b_n)
-    out.force_normal_des_n[0], out.force_normal_des_n[1] = f_l, f_r
+    f_des, normals, reflected = (out.force_normal_des_n, out.palm_normal_desired,
+                                 out.platform_torque_reflected)
+    attractor, rotation = out.attractor_m, out.self_rotation_rad_s
+    f_des[0], f_des[1] = f_l, f_r
     d1 = k.d1_n_s_per_m
     for r in range(3):  # eq. 17 (C+F) / eq. 24 (C, no target force)
         v_d[0, r] = v_c[r] - 0.5 * v_dd[r] + (f_l / d1 + squeeze) * n_l[r]
         v_d[1, r] = v_c[r] + 0.5 * v_dd[r] - (f_r / d1 + squeeze) * n_l[r]
-    out.palm_normal_desired[0] = n_l
-    out.palm_normal_desired[1] = n_r
+    normals[0] = n_l
+    normals[1] = n_r
     sign_j = 1.0 if j == LEFT else -1.0  # n^j
     for r in range(3):  # omega_d,h = omega_h n^j on both robots (Appendix B)
         w_h[0, r] = omega_h * sign_j * n_l[r]
         w_h[1, r] = omega_h * sign_j * n_l[r]
-    out.platform_torque_reflected[1 - j] = 0.0
-    haptics.reflect_coordinated(k, x.palm_force_n[j], out.force_normal_des_n[j],
-                                out.palm_normal_desired[j], out.platform_torque_reflected[j])
+    reflected[1 - j] = 0.0
+    haptics.reflect_coordinated(k, x.palm_force_n[j], f_des[j], normals[j], reflected[j])
     for r in range(3):
-        out.attractor_m[0, r] = c[r] - 0.5 * x_dd[r]
-        out.attractor_m[1, r] = c[r] + 0.5 * x_dd[r]
+        attractor[0, r] = c[r] - 0.5 * x_dd[r]
+        attractor[1, r] = c[r] + 0.5 * x_dd[r]
     for i in range(2):
-        out.self_rotation_rad_s[i] = (w_h[i, 0] * out.palm_normal_desired[i, 0]
-                                      + w_h[i, 1] * out.palm_normal_desired[i, 1]
-                                      + w_h[i, 2] * out.palm_normal_desired[i, 2])
+        rotation[i] = (w_h[i, 0] * normals[i, 0] + w_h[i, 1] * normals[i, 1]
+                       + w_h[i, 2] * normals[i, 2])
     return squeeze

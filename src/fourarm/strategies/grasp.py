@@ -9,38 +9,39 @@ from __future__ import annotations
 
 import numpy as np
 
-from fourarm.jit import jit
+from fourarm.jit import inline
 from fourarm.strategies.state import StrategyState
 
 
-@jit
+@inline
 def normal_force(palm_force_n: np.ndarray, palm_normal: np.ndarray) -> float:
     """-F_R,m . z_o of one arm (N): positive when the palm presses along its normal."""
     return -(palm_force_n[0] * palm_normal[0] + palm_force_n[1] * palm_normal[1]
              + palm_force_n[2] * palm_normal[2])
 
 
-@jit
+@inline
 def push_window(s: StrategyState, force_normal_n: np.ndarray, mean_out: np.ndarray) -> None:
     """Push one (2,) sample into the ring ``s.window_n``; ``mean_out`` (2,) gets mu_F, 0 for
     both arms until n samples have been seen."""
-    n = s.window_n.shape[1]
-    index = s.window_index[0]
+    window, count, at = s.window_n, s.window_count, s.window_index
+    n = window.shape[1]
+    index = at[0]
     for i in range(2):
-        s.window_n[i, index] = force_normal_n[i]
-    s.window_count[0] = min(s.window_count[0] + 1, n)
-    s.window_index[0] = (index + 1) % n
+        window[i, index] = force_normal_n[i]
+    count[0] = min(count[0] + 1, n)
+    at[0] = (index + 1) % n
     for i in range(2):
-        if s.window_count[0] >= n:
+        if count[0] >= n:
             acc = 0.0
             for k in range(n):
-                acc += s.window_n[i, k]
+                acc += window[i, k]
             mean_out[i] = acc / n
         else:
             mean_out[i] = 0.0
 
 
-@jit
+@inline
 def is_grasped(mean_n: np.ndarray, threshold_n: float) -> bool:
     """Eq. 12: both means >= epsilon_F."""
     return mean_n[0] >= threshold_n and mean_n[1] >= threshold_n

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from fourarm.jit import jit
+from fourarm.jit import inline
 from fourarm.strategies.coordinated import latch
 from fourarm.strategies.individual import distance_to
 from fourarm.strategies.state import (
@@ -26,19 +26,20 @@ from fourarm.strategies.state import (
 )
 
 
-@jit
+@inline
 def release_distance(k: StrategyConstants, s: StrategyState) -> float:
     """epsilon_D = ||x_0^D|| + the release margin (m)."""
     x0 = s.distance_latched_m
     return math.sqrt(x0[0] ** 2 + x0[1] ** 2 + x0[2] ** 2) + k.release_margin_m
 
 
-@jit
+@inline
 def transition(k: StrategyConstants, s: StrategyState, x: Sensed, grasped: bool,
                distance_m: np.ndarray, distance_norm_m: float, attractors: np.ndarray) -> None:
     """One step of Figure 4 on ``s.mode`` (and ``s.fetched``); latches x_0^D and the centre
     offset when coordination starts. ``attractors`` (2, 3) are the feet's eq. 8 attractors."""
     mode = s.mode[0]
+    fetched, pos = s.fetched, x.palm_position_m
     start = False
     if mode == INDIVIDUAL and grasped:
         mode, start = COORDINATED, True
@@ -49,14 +50,14 @@ def transition(k: StrategyConstants, s: StrategyState, x: Sensed, grasped: bool,
             mode, start = COORDINATED, True
         elif distance_norm_m > release_distance(k, s):
             mode = FETCHING
-            s.fetched[:] = False
+            fetched[:] = False
     if mode == FETCHING:
         for i in range(2):
-            if distance_to(attractors[i], x.palm_position_m[i]) < k.fetch_tolerance_m:
-                s.fetched[i] = True
-        if s.fetched[0] and s.fetched[1]:
+            if distance_to(attractors[i], pos[i]) < k.fetch_tolerance_m:
+                fetched[i] = True
+        if fetched[0] and fetched[1]:
             mode = INDIVIDUAL
-            s.fetched[:] = False
+            fetched[:] = False
     s.mode[0] = mode
     if start:
         latch(k, s, x, distance_m)

@@ -15,6 +15,7 @@ import math
 
 import numpy as np
 
+from fourarm.jit import specialized
 from fourarm.params.model import Params
 from fourarm.strategies import arm
 from fourarm.strategies.state import (
@@ -41,30 +42,34 @@ class SharedControl:
     def __init__(self, params: Params):
         self.params = params
         self.constants = strategy_constants(params)
+        self._tick = None  # the tick specialized to this strategy's argument types
 
     def initial_state(self) -> StrategyState:
         """State before the first tick: individual control, empty grasp window."""
         return initial_state(self.constants)
 
-    def _invalid_reason(self, obs: Observation) -> str:
-        """'' when the observation is usable, else why not (missing, non-finite, stale,
-        non-unit quaternion)."""
+    def _missing_or_stale(self, obs: Observation) -> str:
+        """'' unless a reading is missing or stale, or the time is not finite (the compiled
+        tick checks every value itself: finite, unit quaternions)."""
         for name in _OBS_FIELDS:
-            arr = getattr(obs, name)
-            if arr is None:
+            if getattr(obs, name) is None:
                 return f"missing {name}"
-            if not math.isfinite(float(np.sum(arr))):
-                return f"non-finite {name}"
         if not math.isfinite(obs.t_s):
             return "non-finite t_s"
         if obs.sample_t_s is not None:
             age = obs.t_s - np.asarray(obs.sample_t_s, dtype=float)
             if not np.isfinite(age).all() or (age > self.params.timing.sensor_max_age_s).any():
                 return "stale sample"
-        for q in obs.palm_quat_wxyz:
-            if abs(float(q @ q) - 1.0) > 2e-3:
-                return "non-unit palm_quat_wxyz"
         return ""
+
+    @staticmethod
+    def _invalid_reason(obs: Observation) -> str:
+        """Why the compiled tick held: the first non-finite reading, or a non-unit
+        quaternion."""
+        for name in _OBS_FIELDS:
+            if not np.isfinite(getattr(obs, name)).all():
+                return f"non-finite {name}"
+        return "non-unit palm_quat_wxyz"
 
     @staticmethod
     def _sensed(obs: Observation) -> Sensed:
@@ -82,14 +87,16 @@ class SharedControl:
         only) and says why in ``Telemetry.hold_reason``."""
         new = state.copy()
         out = empty_output()
-        reason = self._invalid_reason(obs)
+        reason = self._missing_or_stale(obs)
         x = self._sensed(obs)
         if reason:
             arm.hold(self.constants, x, out)
         else:
-            tick(self.constants, new, x, dt_s, out)
-            if not out.input_valid[0]:  # the tick's own check (cannot disagree, kept safe)
-                reason = "invalid input"
+            if self._tick is None:
+                self._tick = specialized(tick, self.constants, new, x, float(dt_s), out)
+            self._tick(self.constants, new, x, float(dt_s), out)
+            if not out.input_valid[0]:
+                reason = self._invalid_reason(obs)
         return new, _command(out), telemetry(new, out, reason)
 
 

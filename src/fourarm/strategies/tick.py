@@ -16,7 +16,7 @@ import math
 import numpy as np
 
 from fourarm.control.spatial import palm_normal
-from fourarm.jit import jit
+from fourarm.jit import inline, jit
 from fourarm.strategies import arm, coordinated, grasp, haptics, individual, modes
 from fourarm.strategies.state import (
     COORDINATED,
@@ -31,21 +31,22 @@ from fourarm.strategies.state import (
 QUAT_NORM_TOLERANCE = 2e-3  # |q|^2 - 1 beyond which a palm quaternion is not a rotation
 
 
-@jit
+@inline
 def inputs_valid(x: Sensed, dt_s: float) -> bool:
     """Every reading finite and both palm quaternions unit (within QUAT_NORM_TOLERANCE)."""
+    pos, vel, angvel, force = (x.palm_position_m, x.palm_velocity_m_s, x.palm_angvel_rad_s,
+                               x.palm_force_n)
+    quat, xi, xi_dot = x.palm_quat_wxyz, x.xi, x.xi_dot
     acc = dt_s
     for i in range(2):
         for r in range(3):
-            acc += (x.palm_position_m[i, r] + x.palm_velocity_m_s[i, r]
-                    + x.palm_angvel_rad_s[i, r] + x.palm_force_n[i, r])
-        q = x.palm_quat_wxyz[i]
-        n2 = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]
+            acc += pos[i, r] + vel[i, r] + angvel[i, r] + force[i, r]
+        n2 = quat[i, 0] ** 2 + quat[i, 1] ** 2 + quat[i, 2] ** 2 + quat[i, 3] ** 2
         acc += n2
         if abs(n2 - 1.0) > QUAT_NORM_TOLERANCE:
             return False
         for r in range(5):
-            acc += x.xi[i, r] + x.xi_dot[i, r]
+            acc += xi[i, r] + xi_dot[i, r]
     return math.isfinite(acc)
 
 
@@ -59,20 +60,22 @@ def tick(k: StrategyConstants, s: StrategyState, x: Sensed, dt_s: float,
         arm.hold(k, x, out)
         return
     out.input_valid[0] = True
+    quat, force, xi, pos = x.palm_quat_wxyz, x.palm_force_n, x.xi, x.palm_position_m
+    f_meas, f_mean = out.force_normal_meas_n, out.force_window_mean_n
     palm_normals = np.empty((2, 3))
     for i in range(2):  # eq. 12 on the measured normal forces
-        palm_normals[i] = palm_normal(x.palm_quat_wxyz[i])
-        out.force_normal_meas_n[i] = grasp.normal_force(x.palm_force_n[i], palm_normals[i])
-    grasp.push_window(s, out.force_normal_meas_n, out.force_window_mean_n)
-    grasped = grasp.is_grasped(out.force_window_mean_n, k.grasp_threshold_n)
+        palm_normals[i] = palm_normal(quat[i])
+        f_meas[i] = grasp.normal_force(force[i], palm_normals[i])
+    grasp.push_window(s, f_meas, f_mean)
+    grasped = grasp.is_grasped(f_mean, k.grasp_threshold_n)
     out.grasped[0] = grasped
     attractors = np.empty((2, 3))
     omega_h = np.empty(2)
     for i in range(2):  # eq. 8 for both feet
-        omega_h[i] = individual.foot_attractor(k, x.xi[i], attractors[i])
+        omega_h[i] = individual.foot_attractor(k, xi[i], attractors[i])
     distance = np.empty(3)
     for r in range(3):
-        distance[r] = x.palm_position_m[1, r] - x.palm_position_m[0, r]  # x^D, eq. 14
+        distance[r] = pos[1, r] - pos[0, r]  # x^D, eq. 14
     distance_norm = math.sqrt(distance[0] ** 2 + distance[1] ** 2 + distance[2] ** 2)
     if k.coordination:
         modes.transition(k, s, x, grasped, distance, distance_norm, attractors)
@@ -91,7 +94,7 @@ def tick(k: StrategyConstants, s: StrategyState, x: Sensed, dt_s: float,
         individual.individual(k, x, grasped, attractors, omega_h, palm_normals, distance,
                               v_d, w_h, out)
     for i in range(2):
-        arm.arm_command(k, s, x, i, v_d[i], w_h[i], speed_limit, dt_s, out)
+        arm.arm_command(k, s, x, i, v_d[i], w_h[i], speed_limit, dt_s, out)  # eqs. 3-4
     haptics.platform_command(k, x, out)
     out.squeeze_rate_m_s[0] = squeeze
     out.distance_norm_m[0] = distance_norm

@@ -43,8 +43,8 @@ def run_participant(ls: LoopState, vp: ParticipantModel, limit: int,
 def participant_driver(loop: ClosedLoop, max_ticks: int) -> int:
     """A :class:`ClosedLoop` driver for a :class:`VirtualParticipant` operator."""
     vp = loop.operator
-    n = int(run_participant(loop.state, vp.model, max_ticks, loop.twin.rng, vp.rng,
-                            vp.leg_rng))
+    n = int(loop.compiled(run_participant, loop.state, vp.model, max_ticks, loop.twin.rng,
+                          vp.rng, vp.leg_rng))
     loop.tick_count += n
     return n
 
