@@ -1,9 +1,11 @@
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 
 from fourarm.control.telefunction import pose_map_uncoordinated
+from fourarm.errors import ConfigError
 from fourarm.params import Params, load_params
 from fourarm.strategies import SharedControl
 from tests.conftest import make_obs
@@ -207,17 +209,107 @@ def test_bad_input_holds_then_recovers(strategy):
     assert tel.input_valid and tel.grasped
 
 
-def test_same_inputs_same_outputs_bit_for_bit():
+def test_step_leaves_its_input_state_alone_and_replays_from_it():
+    """The state is explicit: ``step`` never changes the state it was given, so stepping
+    again from a saved state gives the same continuation (a mutated input would fail)."""
     rng = np.random.default_rng(3)
     seq = [make_obs(t=k * DT, f_left=rng.uniform(0, 40), f_right=rng.uniform(0, 40),
-                    xi_right=rng.uniform(-0.05, 0.05, 5)) for k in range(100)]
-    a = run(SharedControl(load_params(strategy="C+F")), seq)[1]
-    b = run(SharedControl(load_params(strategy="C+F")), seq)[1]
-    for (ca, ta), (cb, tb) in zip(a, b, strict=True):
-        for f in ("palm_velocity_desired_m_s", "force_control_n", "torque_control_nm",
-                  "platform_torque_command"):
-            assert np.array_equal(getattr(ca, f), getattr(cb, f))
+                    xi_right=rng.uniform(-0.05, 0.05, 5)) for k in range(60)]
+    sc = SharedControl(load_params(strategy="C+F"))
+    mid, _ = run(sc, seq[:30])
+    saved = mid.copy()
+    end_a, out_a = run(sc, seq[30:], mid)
+    for a, b in zip(mid, saved, strict=True):
+        np.testing.assert_array_equal(a, b)
+    end_b, out_b = run(sc, seq[30:], mid)
+    assert {t.mode for _, t in out_a} >= {"coordinated"}
+    for (ca, ta), (cb, tb) in zip(out_a, out_b, strict=True):
+        np.testing.assert_array_equal(ca.force_control_n, cb.force_control_n)
         assert ta.mode == tb.mode
+
+
+def test_orientation_pd_closed_form():
+    """Eq. 4 with Appendix B by hand: the left palm turned by theta about the world x axis
+    from its desired normal (0, -1, 0). Then zeta~ = -theta x (the rotation back), the
+    quaternion construction gives omega_d,zeta = k_omega sin(|zeta| / 2) zeta / |zeta|
+    exactly, and at rest T_c = K_o zeta~ + D_o omega_d."""
+    p = load_params(strategy="U")
+    sc = SharedControl(p)
+    theta = 0.2
+    q_tilt = np.array((math.cos(theta / 2), math.sin(theta / 2), 0.0, 0.0))
+    s_half = math.sqrt(0.5)
+    q_left = np.array((s_half * q_tilt[0] - s_half * q_tilt[1],
+                       s_half * q_tilt[1] + s_half * q_tilt[0], 0.0, 0.0))  # q_tilt * Q_LEFT
+    o = make_obs()
+    obs = dataclasses.replace(o, palm_quat_wxyz=np.array((q_left, o.palm_quat_wxyz[1])))
+    _, cmd, _ = sc.step(sc.initial_state(), obs, DT)
+    a = p.arm
+    zeta = np.array((-theta, 0.0, 0.0))
+    omega_d = a.orientation_gain_k_omega_per_s * math.sin(theta / 2) * np.array((-1.0, 0, 0))
+    np.testing.assert_allclose(cmd.palm_angvel_desired_rad_s[0], omega_d, atol=1e-12)
+    want = np.array(a.orientation_stiffness_nm_per_rad) * zeta + \
+        np.array(a.orientation_damping_nm_s_per_rad) * omega_d
+    np.testing.assert_allclose(cmd.torque_control_nm[0], want, atol=1e-12)
+    np.testing.assert_allclose(cmd.torque_control_nm[1], 0.0, atol=1e-12)  # right: aligned
+
+
+def test_coordinated_dynamics_closed_form():
+    """Eqs. 14-19, 21, 24 by hand for C right after the grasp, the dominant (right) foot
+    moved by dy on the platform (foot y -> robot x): x_d^C moves by Upsilon[0, 1] dy along
+    x, so xdot_d^C = A_C (Upsilon[0, 1] dy, 0, 0); the distance is held at x_0^D, so both
+    palms get xdot_d^C (no squeeze, no target force in C)."""
+    p = load_params(strategy="C")
+    sc = SharedControl(p)
+    xl, xr = (-0.5, 0.5, 0.2), (-0.5, 0.4, 0.2)
+    fl, fr = feet_for(xl, xr, p)
+    state, out = run(sc, [make_obs(f_left=30, f_right=30, x_left=xl, x_right=xr,
+                                   xi_left=fl, xi_right=fr)] * 10)
+    assert out[-1][1].mode == "coordinated"
+    np.testing.assert_allclose(state.distance_latched_m, (0.0, -0.1, 0.0))  # P x^D, eq. 19
+    dy = 0.02
+    moved = fr + np.array((0.0, dy, 0.0, 0.0, 0.0))
+    _, cmd, tel = sc.step(state, make_obs(f_left=30, f_right=30, x_left=xl, x_right=xr,
+                                          xi_left=fl, xi_right=moved), DT)
+    Y = pose_map_uncoordinated(p.mapping)
+    v_c = np.array(p.coordination.center_gain_per_s) * np.array((Y[0, 1] * dy, 0.0, 0.0))
+    np.testing.assert_allclose(cmd.palm_velocity_desired_m_s, [v_c, v_c], atol=1e-12)
+    np.testing.assert_allclose(tel.palm_normal_desired, [(0, -1, 0), (0, 1, 0)])  # eq. 18
+    np.testing.assert_allclose(tel.force_normal_des_n, 0.0)
+
+
+def test_a_fifth_strategy_is_one_registered_module_and_runs_in_the_compiled_loop():
+    """A toy variant, U with the attractor gain A doubled, registered by name: its trial
+    runs through the same compiled loop and its palm converges twice as fast."""
+    from fourarm.operator.scripted import FixedPoseOperator
+    from fourarm.sim.loop import ClosedLoop
+    from fourarm.strategies import registry
+
+    registry.register("U-toy", base="U", doc="U with A doubled", adapt=lambda k: k._replace(
+        attractor_gain_per_s=2.0 * k.attractor_gain_per_s))
+    assert "U-toy" in registry.names()
+    p = load_params(strategy="U")
+    from fourarm.params.geometry import rest_palm_positions
+
+    p = load_params(strategy="U")
+    rest = rest_palm_positions(p)
+    xi = np.array(feet_for(rest[0] + (0, 0.03, 0), rest[1], p))  # left attractor 3 cm out
+    gain = {}
+    for name in ("U", "U-toy"):
+        loop = ClosedLoop(p, FixedPoseOperator(xi), max_time_s=1.0, with_object=False,
+                          variant=name)
+        loop.run()
+        log = loop.log.as_dict()
+        err = log["xd_left_y"] - log["x_left_y"]
+        v = log["vd_left_y"]
+        free = (np.abs(err) > 0.005) & (np.linalg.norm(
+            [log[f"vd_left_{a}"] for a in "xyz"], axis=0) < 0.29)  # below the speed limit
+        assert free.sum() > 20
+        gain[name] = v[free] / err[free]  # eq. 7: xdot_d = A (x_d - x), every such tick
+    a = p.arm.attractor_gain_per_s[1]
+    np.testing.assert_allclose(gain["U"], a, rtol=1e-9)
+    np.testing.assert_allclose(gain["U-toy"], 2 * a, rtol=1e-9)
+    with pytest.raises(ConfigError, match="builds on"):
+        SharedControl(load_params(strategy="C"), "U-toy")
 
 
 def test_speed_and_height_limits_hold_whatever_the_input():

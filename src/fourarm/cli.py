@@ -50,15 +50,17 @@ def cmd_params(args) -> int:
 
 
 def cmd_run(args) -> int:
+    from fourarm.strategies import registry
     from fourarm.trial.run import run_trial_to_dir
 
-    p = load_params(args.config, args.strategy)
-    out = Path(args.out or f"out/run_{p.strategy}_seed{args.seed}")
+    strategy = registry.get(args.strategy)  # the paper's four or a registered variant
+    p = load_params(args.config, strategy.base)
+    out = Path(args.out or f"out/run_{strategy.name}_seed{args.seed}")
     result = run_trial_to_dir(
         p, out, seed=args.seed, participant=args.participant, max_time_s=args.max_time_s,
-        video=args.video, progress=not args.quiet, rerun=args.rerun)
+        video=args.video, progress=not args.quiet, rerun=args.rerun, variant=strategy.name)
     m = result.metrics
-    print(f"{p.strategy}: {m['subtasks_completed']}/8 sub-tasks, falls {m['falls']}, "
+    print(f"{strategy.name}: {m['subtasks_completed']}/8 sub-tasks, falls {m['falls']}, "
           f"success {m['success']:.3f}, wrote {out}/")
     return 0
 
@@ -128,7 +130,9 @@ def build_parser() -> argparse.ArgumentParser:
     sp.set_defaults(func=cmd_params)
 
     sr = sub.add_parser("run", help="one 4A trial on the digital twin; writes the trial files")
-    sr.add_argument("--strategy", choices=STRATEGIES, required=True)
+    sr.add_argument("--strategy", required=True, metavar="S",
+                    help=f"{', '.join(STRATEGIES)} or a registered variant "
+                         "(fourarm/strategies/variants/)")
     sr.add_argument("--participant", default="default",
                     help="'default' (the typical virtual participant), 'scripted' (the "
                          "test driver) or a TOML file of participant parameters")

@@ -280,20 +280,21 @@ class ClosedLoop:
 
     ``driver(loop, max_ticks) -> ticks`` advances the loop; the default calls the operator's
     ``act`` once per tick. A trial sets a compiled one for the virtual participant
-    (``fourarm.trial.drive``).
+    (``fourarm.trial.drive``). ``variant``: a registered strategy name
+    (:mod:`fourarm.strategies.registry`), default ``params.strategy``.
     """
 
     def __init__(self, params: Params, operator: Operator, seed: int = 0,
                  max_time_s: float = 300.0, *, with_object: bool = True,
                  extra_bodies: str = "", initial_palms: np.ndarray | None = None,
-                 driver=None):
+                 driver=None, variant: str | None = None):
         self.params = params
         self.operator = operator
         self.seed = seed
         self.rng = np.random.default_rng(seed)
         self.twin = tw = DigitalTwin(params, seed, with_object=with_object,
                                      extra_bodies=extra_bodies)
-        self.strategy = SharedControl(params)
+        self.strategy = SharedControl(params, variant)
         self.dt = params.timing.control_dt_s
         palms = rest_palm_positions(params) if initial_palms is None else initial_palms
         normals = (np.array(params.arm.palm_normal_desired_left),

@@ -17,20 +17,23 @@ def arm_command(k: StrategyConstants, s: StrategyState, x: Sensed, i: int,
     """Arm ``i``: bound the desired velocity (speed limit, minimum height), update the damping
     basis, then F_R,c (eq. 3) and T_R,c with omega_d (eq. 4) into ``out``. The desired palm
     normal is ``out.palm_normal_desired[i]``."""
+    # every field read first: a struct used after a branch costs reference counting
+    z, z_min, basis_min = x.palm_position_m[i, 2], k.min_height_m, k.damping_basis_min_speed_m_s
+    d1, d2, basis, vel = k.d1_n_s_per_m, k.d2_n_s_per_m, s.damping_dir, x.palm_velocity_m_s[i]
+    quat, angvel, z_od = x.palm_quat_wxyz[i], x.palm_angvel_rad_s[i], out.palm_normal_desired[i]
+    k_o, d_o = k.orientation_stiffness, k.orientation_damping
+    k_omega, clip = k.orientation_gain_per_s, k.orientation_clip_rad
+    v_out, f_out = out.palm_velocity_desired_m_s, out.force_control_n
+    t_out, w_out = out.torque_control_nm, out.palm_angvel_desired_rad_s
     v = laws.saturate_speed(v_desired, speed_limit_m_s)
-    v = laws.limit_descent(v, x.palm_position_m[i, 2], k.min_height_m, dt_s)
-    out.palm_velocity_desired_m_s[i] = v
-    basis = s.damping_dir
-    e = laws.damping_direction(basis[i], v, k.damping_basis_min_speed_m_s)
-    basis[i] = e
-    out.force_control_n[i] = laws.ds_impedance_force(
-        v, x.palm_velocity_m_s[i], basis[i], k.d1_n_s_per_m, k.d2_n_s_per_m)
-    torque, omega_d = laws.orientation_command(
-        x.palm_quat_wxyz[i], out.palm_normal_desired[i], omega_h_world,
-        x.palm_angvel_rad_s[i], k.orientation_stiffness, k.orientation_damping,
-        k.orientation_gain_per_s, k.orientation_clip_rad)
-    out.torque_control_nm[i] = torque
-    out.palm_angvel_desired_rad_s[i] = omega_d
+    v = laws.limit_descent(v, z, z_min, dt_s)
+    v_out[i] = v
+    basis[i] = laws.damping_direction(basis[i], v, basis_min)
+    f_out[i] = laws.ds_impedance_force(v, vel, basis[i], d1, d2)
+    torque, omega_d = laws.orientation_command(quat, z_od, omega_h_world, angvel, k_o, d_o,
+                                               k_omega, clip)
+    t_out[i] = torque
+    w_out[i] = omega_d
 
 
 @inline

@@ -54,9 +54,10 @@ def platform_command(k: StrategyConstants, x: Sensed, out: TickOutput) -> None:
     clipped to the motors' effort limits, for both platforms."""
     reflected, command = out.platform_torque_reflected, out.platform_torque_command
     xi, xi_dot = x.xi, x.xi_dot
+    haptic, effort = k.haptic_limit, k.effort_limit
+    k_m, d_m = k.platform_stiffness, k.platform_damping
     for i in range(2):
-        tau_d = laws.clip_symmetric(reflected[i], k.haptic_limit)
+        tau_d = laws.clip_symmetric(reflected[i], haptic)
         reflected[i] = tau_d
-        command[i] = laws.clip_symmetric(
-            laws.platform_torque(tau_d, xi[i], xi_dot[i], k.platform_stiffness,
-                                 k.platform_damping), k.effort_limit)
+        command[i] = laws.clip_symmetric(laws.platform_torque(tau_d, xi[i], xi_dot[i], k_m, d_m),
+                                         effort)

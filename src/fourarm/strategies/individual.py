@@ -31,12 +31,12 @@ def foot_attractor(k: StrategyConstants, xi: np.ndarray, attractor_out: np.ndarr
     self-rotation rate omega_h^i (rad/s, bounded)."""
     Y, offset = k.pose_map_individual, k.attractor_offset_m
     roll_dz, yaw_dz = k.roll_deadzone_rad, k.yaw_deadzone_rad
+    z_min, lim = k.min_height_m, k.self_rotation_limit_rad_s
     for r in range(3):
         attractor_out[r] = map_pose(Y, xi, roll_dz, yaw_dz, r) + offset[r]
-    if attractor_out[2] < k.min_height_m:
-        attractor_out[2] = k.min_height_m
+    if attractor_out[2] < z_min:
+        attractor_out[2] = z_min
     omega = map_pose(Y, xi, roll_dz, yaw_dz, 3)
-    lim = k.self_rotation_limit_rad_s
     return min(max(omega, -lim), lim)
 
 

@@ -27,7 +27,6 @@ from fourarm.strategies.state import (
     TickOutput,
     empty_output,
     initial_state,
-    strategy_constants,
 )
 from fourarm.strategies.tick import tick
 from fourarm.strategies.types import Command, Observation, Telemetry
@@ -39,9 +38,14 @@ _OBS_FIELDS = ("palm_position_m", "palm_velocity_m_s", "palm_quat_wxyz", "palm_a
 class SharedControl:
     """Constants of one strategy; ``step`` is a pure function of (state, observation, dt)."""
 
-    def __init__(self, params: Params):
+    def __init__(self, params: Params, variant: str | None = None):
+        """``variant``: a registered strategy name (:mod:`fourarm.strategies.registry`);
+        default ``params.strategy``."""
+        from fourarm.strategies.registry import constants_for
+
         self.params = params
-        self.constants = strategy_constants(params)
+        self.name = variant or params.strategy
+        self.constants = constants_for(params, variant)
         self._tick = None  # the tick specialized to this strategy's argument types
 
     def initial_state(self) -> StrategyState:

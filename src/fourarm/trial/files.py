@@ -90,7 +90,7 @@ def write_parquet(result: TrialResult, path: Path) -> None:
         "fourarm.config_toml": params_to_toml(result.params),
         "fourarm.version": __version__,
         "fourarm.seed": str(result.seed),
-        "fourarm.strategy": result.params.strategy,
+        "fourarm.strategy": result.metrics["strategy"],
         "fourarm.participant": result.participant,
         "base_pose_world_left": json.dumps(list(s.base_pose_world_left)),
         "base_pose_world_right": json.dumps(list(s.base_pose_world_right)),
@@ -159,7 +159,7 @@ def plot_forces(result: TrialResult, path: Path) -> None:
     axes[2].set_yticks([0, 0.5, 1])
     axes[2].set_xlabel("time [s]")
     axes[2].legend(loc="upper right", fontsize=8)
-    fig.suptitle(f"Strategy {result.params.strategy}, participant {result.participant}, "
+    fig.suptitle(f"Strategy {result.metrics['strategy']}, participant {result.participant}, "
                  f"seed {result.seed} (Figure 8 analog)")
     # fixed margins: tight_layout measures every text box, a third of the figure's cost
     fig.subplots_adjust(left=0.08, right=0.98, bottom=0.08, top=0.93, hspace=0.12)

@@ -49,12 +49,15 @@ def make_operator(name, p: Params, seed: int = 0):
 
 def run_trial(p: Params, seed: int = 0, participant: str = "default",
               max_time_s: float = 300.0, progress: bool = False, frame_callback=None,
-              frame_every: int = 0, on_loop=None) -> TrialResult:
+              frame_every: int = 0, on_loop=None, *, variant: str | None = None
+              ) -> TrialResult:
     """Run one trial; stop at ``max_time_s`` or when the 8 sub-tasks are done.
     ``on_loop(loop)`` is called once the loop is built, before the first tick
-    (instrumentation: ``fourarm bench`` records the physics inputs there)."""
+    (instrumentation: ``fourarm bench`` records the physics inputs there). ``variant``: a
+    registered strategy (:mod:`fourarm.strategies.registry`) built on ``p.strategy``."""
     op = make_operator(participant, p, seed)
-    loop = ClosedLoop(p, op, seed=seed, max_time_s=max_time_s, driver=driver_for(op))
+    loop = ClosedLoop(p, op, seed=seed, max_time_s=max_time_s, driver=driver_for(op),
+                      variant=variant)
     if on_loop is not None:
         on_loop(loop)
     participant = getattr(op, "name", str(participant))
@@ -81,7 +84,7 @@ def run_trial(p: Params, seed: int = 0, participant: str = "default",
     geom = geometry_from_params(p)
     durations, falls = detect_subtasks(log, geom)
     log["subtask"] = current_subtask(durations, log["t_s"])
-    m = {"strategy": p.strategy, "participant": participant, "seed": seed}
+    m = {"strategy": loop.strategy.name, "participant": participant, "seed": seed}
     m.update(trial_metrics(durations, falls, log))
     if hasattr(op, "workload_proxies"):
         m["workload_proxies"] = op.workload_proxies()
@@ -93,7 +96,7 @@ def run_trial(p: Params, seed: int = 0, participant: str = "default",
 def run_trial_to_dir(p: Params, out: Path, seed: int = 0, participant: str = "default",
                      max_time_s: float = 300.0, video: bool = False,
                      progress: bool = False, rerun: bool = False,
-                     on_loop=None) -> TrialResult:
+                     on_loop=None, *, variant: str | None = None) -> TrialResult:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     vw = None
@@ -102,7 +105,8 @@ def run_trial_to_dir(p: Params, out: Path, seed: int = 0, participant: str = "de
         vw = VideoWriter(out / "trial.mp4")
         cb, every = vw, int(round(1.0 / (25 * p.timing.control_dt_s)))
     try:
-        result = run_trial(p, seed, participant, max_time_s, progress, cb, every, on_loop)
+        result = run_trial(p, seed, participant, max_time_s, progress, cb, every, on_loop,
+                           variant=variant)
     except BaseException:
         if vw is not None:
             vw.close(ok=False)
