@@ -45,6 +45,16 @@ def test_every_strategy_writes_complete_files(tmp_path, strategy):
         assert c in cols
     assert t.num_rows == pytest.approx(12 / 0.005, abs=2)
     assert (out / "forces.png").stat().st_size > 10_000
+    # units and meanings travel with the columns (fourarm.sim.log_schema)
+    assert t.schema.field("force_meas_left_n").metadata[b"unit"] == b"N"
+    assert t.schema.field("q_right_3").metadata[b"unit"] == b"rad"
+    # the arms stay within the LWR IV+'s joint speed limits (reference-data §3)
+    from fourarm.sim.kinematics import VELOCITY_LIMITS_DEG_S
+
+    for side in ("left", "right"):
+        q = np.array([t[f"q_{side}_{k}"].to_numpy() for k in range(1, 8)])
+        speed = np.abs(np.diff(q, axis=1)) / 0.005
+        assert (speed.max(axis=1) < np.radians(VELOCITY_LIMITS_DEG_S)).all()
 
 
 def test_same_seed_same_metrics():
@@ -58,8 +68,9 @@ def test_bad_cli_input_is_one_line(capsys):
     assert main(["run", "--strategy", "U", "--participant", "/no/such.toml"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "--participant" in err
-    with pytest.raises(SystemExit):
-        main(["run", "--strategy", "X"])
+    assert main(["run", "--strategy", "X"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "'X'" in err and "U+F" in err
 
 
 def test_bench_quick_runs_and_reports_every_key(capsys):

@@ -1,6 +1,5 @@
 """The virtual participant's pieces on their own, and its population."""
 
-import math
 
 import numpy as np
 import pytest

@@ -50,11 +50,16 @@ def test_rm_anova_matches_statsmodels_on_a_pingouin_dataset():
     long = long.rename(columns={"index": "participant"})
     res = study_one(long.rename(columns={"v": "metric"}), "metric", STRATS)
     ref = AnovaRM(long, "v", "participant", within=["strategy"]).fit().anova_table
-    if res["test"] == "repeated-measures ANOVA":
+    # the branch the procedure must take, decided here from scipy's Jarque-Bera (alpha 0.05)
+    groups = [long.loc[long.strategy == s, "v"] for s in STRATS]
+    normal = all(ss.jarque_bera(g).pvalue >= 0.05 for g in groups)
+    assert res["normal"] is normal
+    if normal:
+        assert res["test"] == "repeated-measures ANOVA"
         assert res["statistic"] == pytest.approx(float(ref["F Value"].iloc[0]), rel=1e-9)
         assert res["p"] == pytest.approx(float(ref["Pr > F"].iloc[0]), rel=1e-9)
-    else:  # not normal by Jarque-Bera: then it is Kruskal-Wallis, check against scipy
-        groups = [long.loc[long.strategy == s, "v"] for s in STRATS]
+    else:
+        assert res["test"] == "Kruskal-Wallis"
         assert res["statistic"] == pytest.approx(ss.kruskal(*groups).statistic)
 
 

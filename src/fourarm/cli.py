@@ -16,35 +16,34 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"fourarm: error: {message}\n")
 
 
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
-    return v
+def _number(kind: type, what: str, low: float, high: float = float("inf"),
+            low_inclusive: bool = True):
+    """An argparse type: ``kind`` (int or float) within [low, high) (or (low, high))."""
+    def parse(text: str):
+        try:
+            v = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
+        if not ((v >= low if low_inclusive else v > low) and v < high):
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}")
+        return v
+    return parse
 
 
-def _at_least_one(text: str) -> int:
-    v = _positive_int(text)
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected a number >= 1, got {text!r}")
-    return v
-
-
-def _positive_float(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not (v > 0 and v < 1e6):
-        raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got {text!r}")
-    return v
+_positive_int = _number(int, "a whole number >= 0", 0)
+_at_least_one = _number(int, "a whole number >= 1", 1)
+_positive_float = _number(float, "a positive number of seconds (< 1e6)", 0.0, 1e6,
+                          low_inclusive=False)
 
 
 def cmd_params(args) -> int:
     p = load_params(args.config, args.strategy)
+    if args.describe:
+        from fourarm.params.io import describe
+
+        for key, value, doc, src in describe(p):
+            sys.stdout.write(f"{key} = {value!r}  # {doc}" + (f" [{src}]" if src else "") + "\n")
+        return 0
     sys.stdout.write(params_to_json(p) + "\n" if args.json else params_to_toml(p))
     return 0
 
@@ -127,6 +126,8 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--strategy", choices=STRATEGIES, help="strategy (default U+F)")
     sp.add_argument("--config", metavar="FILE", help="TOML file overriding any subset")
     sp.add_argument("--json", action="store_true", help="JSON instead of TOML")
+    sp.add_argument("--describe", action="store_true",
+                    help="one line per parameter: value, meaning and source")
     sp.set_defaults(func=cmd_params)
 
     sr = sub.add_parser("run", help="one 4A trial on the digital twin; writes the trial files")

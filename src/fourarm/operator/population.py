@@ -107,6 +107,11 @@ def load_participant(spec: str) -> ParticipantParams:
     return participant_from_dict(data)
 
 
+def participant_label(index: int) -> str:
+    """The label of the ``index``-th participant of a study (0-based): P01, P02, ..."""
+    return f"P{index + 1:02d}"
+
+
 def draw_population(n: int, seed: int) -> list[ParticipantParams]:
     """n participants drawn from seeded ranges around the typical adult (literature ranges)."""
     rng = np.random.default_rng([seed, 7919])
@@ -116,7 +121,7 @@ def draw_population(n: int, seed: int) -> list[ParticipantParams]:
         u = rng.uniform
         out.append(dataclasses.replace(
             base,
-            name=f"P{k + 1:02d}",
+            name=participant_label(k),
             strength_scale=float(u(0.75, 1.25)),
             fitts_a_s=float(u(0.2, 0.4)),
             fitts_b_s_per_bit=float(u(0.15, 0.3)),

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from fourarm.errors import ConfigError
+from fourarm.operator.population import participant_label
 from fourarm.params import STRATEGIES
 
 
@@ -67,8 +68,9 @@ def make_design(n_participants: int, strategies: list[str], seed: int,
             s = labels[c]
             base = seed * 100_003 + p * 101 + STRATEGIES.index(s) * 7
             if training:
-                specs.append(TrialSpec(f"P{p + 1:02d}", p, s, order, base + 50_000, True))
-            specs.append(TrialSpec(f"P{p + 1:02d}", p, s, order, base))
+                specs.append(TrialSpec(participant_label(p), p, s, order, base + 50_000,
+                                       True))
+            specs.append(TrialSpec(participant_label(p), p, s, order, base))
     return specs
 
 

@@ -119,28 +119,25 @@ def run_study(out: Path, n_participants: int = 12, strategies: list[str] | None 
     if progress:
         bar(done, len(specs), f"{done}/{len(specs)} failed {failed}")
     args = [(asdict(s), str(out), max_time_s, population) for s in todo]
-    if ray_address is not None:
-        def tick(r):
-            nonlocal done, failed, worker_rss
-            failed += r["status"] != "ok"
-            worker_rss = max(worker_rss, r.get("peak_rss_mb", 0.0))
-            done += 1
-            if progress:
-                bar(done, len(specs), f"{done}/{len(specs)} failed {failed}")
 
-        _run_ray(args, ray_address, workers, tick)
+    def finished(r: dict) -> None:
+        """One trial's result: counts, the workers' memory, the progress bar."""
+        nonlocal done, failed, worker_rss
+        failed += r["status"] != "ok"
+        worker_rss = max(worker_rss, r.get("peak_rss_mb", 0.0))
+        done += 1
+        if progress:
+            bar(done, len(specs), f"{done}/{len(specs)} failed {failed}")
+
+    if ray_address is not None:
+        _run_ray(args, ray_address, workers, finished)
     else:
         from concurrent.futures import ProcessPoolExecutor, as_completed
 
         with ProcessPoolExecutor(max_workers=workers or os.cpu_count() or 1) as pool:
             futures = [pool.submit(run_one, *a) for a in args]
             for f in as_completed(futures):
-                r = f.result()
-                failed += r["status"] != "ok"
-                worker_rss = max(worker_rss, r.get("peak_rss_mb", 0.0))
-                done += 1
-                if progress:
-                    bar(done, len(specs), f"{done}/{len(specs)} failed {failed}")
+                finished(f.result())
     rows = collect_metrics(out, specs)
     summary = {"trials": len(specs), "run": len(todo), "failed": failed, "rows": len(rows),
                "wall_s": time.monotonic() - t0, "worker_peak_rss_mb": worker_rss,
