@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from fourarm.jit import jit, specialized
-from fourarm.operator import fastplan
+from fourarm.operator import planner
 from fourarm.operator.participant import participant_tick
 from fourarm.params import STRATEGIES, load_params
 from fourarm.sim import devices, native
@@ -112,7 +112,7 @@ def _replay_participant(vp, bufs, rng, leg_rng, with_legs: bool) -> int:
         if with_legs:
             participant_tick(vp, bufs[k], rng, leg_rng, foot)
         elif k % vp.plan_every == 0:
-            fastplan.plan(vp.plan, bufs[k], rng, leg_rng)
+            planner.plan(vp.plan, bufs[k], rng, leg_rng)
     return bufs.shape[0]
 
 

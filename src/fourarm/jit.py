@@ -14,7 +14,7 @@ from numba import config, njit, typeof
 jit = njit(cache=True)
 # for the small functions of the hot path: inlined into their compiled callers (numba IR), so
 # that no call boundary copies the named structs they take; still callable on their own
-inline = njit(inline="always")
+inline = njit(cache=True)
 
 
 def specialized(dispatcher, *args):
@@ -26,3 +26,77 @@ def specialized(dispatcher, *args):
     if config.DISABLE_JIT:
         return dispatcher
     return dispatcher.compile(tuple(typeof(a) for a in args))
+
+
+# ---------------------------------------------------------------------- the on-disk cache
+
+_checked = False
+STAMP_NAME = "fourarm-kernels.sha256"
+
+
+def compiled_sources(package_dir: str | None = None) -> list[str]:
+    """The package's source files that define compiled functions (sorted paths)."""
+    import os
+
+    root = package_dir or os.path.dirname(__file__)
+    found = []
+    for dirpath, _, files in os.walk(root):
+        for name in files:
+            if name.endswith(".py"):
+                path = os.path.join(dirpath, name)
+                with open(path, encoding="utf-8") as f:
+                    text = f.read()
+                if "@jit" in text or "@inline" in text:
+                    found.append(path)
+    return sorted(found)
+
+
+def ensure_fresh_caches(package_dir: str | None = None, cache_dirs=None) -> bool:
+    """Flush numba's on-disk cache of the whole package when any compiled source changed.
+
+    numba keys a cached function on its own file only, but the package's entry points compile
+    in the code of other files (the strategy tick inlines the laws, the loop the tick and the
+    devices, the trial's driver the participant). A digest of every file with compiled
+    functions is kept beside the cache; when it differs, every cached function of the package
+    is deleted and compiled afresh. Runs once per process, on first use (``SharedControl``,
+    ``DigitalTwin``, ``VirtualParticipant``), before any of those entry points is called.
+    ``package_dir`` and ``cache_dirs`` replace the real ones in tests. Returns whether it
+    flushed."""
+    global _checked
+    import glob
+    import hashlib
+    import os
+
+    if package_dir is None and cache_dirs is None:
+        if _checked or config.DISABLE_JIT:
+            return False
+        _checked = True
+    root = package_dir or os.path.dirname(__file__)
+    digest = hashlib.sha256()
+    for path in compiled_sources(root):
+        digest.update(os.path.relpath(path, root).encode())
+        with open(path, "rb") as f:
+            digest.update(f.read())
+    if cache_dirs is None:
+        cache_dirs = sorted({os.path.join(os.path.dirname(p), "__pycache__")
+                             for p in compiled_sources(root)})
+        if config.CACHE_DIR:
+            cache_dirs.append(config.CACHE_DIR)
+    stamp = os.path.join(root, "__pycache__", STAMP_NAME)
+    try:
+        with open(stamp, encoding="ascii") as f:
+            if f.read() == digest.hexdigest():
+                return False
+    except OSError:
+        pass
+    try:
+        for d in cache_dirs:
+            for pattern in ("*.nbi", "*.nbc"):
+                for path in glob.glob(os.path.join(d, "**", pattern), recursive=True):
+                    os.remove(path)
+        os.makedirs(os.path.dirname(stamp), exist_ok=True)
+        with open(stamp, "w", encoding="ascii") as f:
+            f.write(digest.hexdigest())
+    except OSError:  # a read-only install: numba then compiles in memory
+        return False
+    return True

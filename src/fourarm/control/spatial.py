@@ -110,3 +110,38 @@ def deadzone(x: float, width: float) -> float:
     if x < -width:
         return x + width
     return 0.0
+
+
+# Copies and fills written as loops: a numpy slice assignment (``a[i] = b``, ``a[:] = 0``)
+# makes numba compile its broadcasting and error-message machinery at every place it appears
+# (seconds of first compile each).
+
+
+@inline
+def copy1(dst: np.ndarray, src: np.ndarray) -> None:
+    """``dst[:] = src`` for 1-D arrays of the same length."""
+    for r in range(dst.shape[0]):
+        dst[r] = src[r]
+
+
+@inline
+def copy2(dst: np.ndarray, src: np.ndarray) -> None:
+    """``dst[:] = src`` for 2-D arrays of the same shape."""
+    for i in range(dst.shape[0]):
+        for r in range(dst.shape[1]):
+            dst[i, r] = src[i, r]
+
+
+@inline
+def fill1(dst: np.ndarray, value: float) -> None:
+    """``dst[:] = value`` for a 1-D array."""
+    for r in range(dst.shape[0]):
+        dst[r] = value
+
+
+@inline
+def fill2(dst: np.ndarray, value: float) -> None:
+    """``dst[:] = value`` for a 2-D array."""
+    for i in range(dst.shape[0]):
+        for r in range(dst.shape[1]):
+            dst[i, r] = value

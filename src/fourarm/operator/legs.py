@@ -1,7 +1,8 @@
 """The virtual participant's legs, every control tick: impedances around the neural equilibrium
 command, bounded by fatigue-limited capacity, with signal-dependent noise.
 
-Sources (``docs/virtual-participant.md``): leg stiffness rising with activation (Hogan 1984;
+Constants: :func:`leg_constants` from ``ParticipantParams`` and its ``tuning``. Sources
+(``docs/virtual-participant.md``): leg stiffness rising with activation (Hogan 1984;
 stiffness gain at MVC), damping as a fixed time constant times stiffness, passive stiffening
 beyond the foot's anatomical yaw range, three-compartment fatigue per joint group
 (:func:`fourarm.operator.motor.fatigue_step`), signal-dependent noise (Harris & Wolpert 1998).
@@ -18,11 +19,6 @@ from fourarm.jit import jit
 from fourarm.operator.motor import FatigueRates, fatigue_step, signal_dependent_noise
 
 RIGHT = 1
-LEG_DAMPING_TIME_S = (0.03, 0.03, 0.01, 0.01, 0.01)  # leg damping D = c K (s), per joint group
-ANKLE_DAMPING_CAP = 0.8  # N·m·s/rad: keeps the 200 Hz foot loop well damped (ours)
-YAW_COMMAND_BEYOND_RAD = math.radians(10.0)  # how far past its range the yaw command may aim
-YAW_STIFFENING_SCALE_RAD = math.radians(3.0)  # e-folding of the passive stiffening
-YAW_STIFFENING_NM = 0.5  # N·m scale of the passive stiffening
 
 
 class LegConstants(NamedTuple):
@@ -40,6 +36,33 @@ class LegConstants(NamedTuple):
     fatigue_rate_per_s: np.ndarray  # (2, 5)
     recovery_rate_per_s: np.ndarray  # (2, 5)
     fatigue: FatigueRates
+    ankle_damping_cap: float  # N·m·s/rad (pitch, roll, yaw)
+    yaw_command_beyond_rad: float  # how far past its range the yaw command may aim
+    yaw_stiffening_scale_rad: float  # e-folding angle of the passive stiffening
+    yaw_stiffening_nm: float  # its torque scale
+
+
+def leg_constants(pp, dt_s: float) -> LegConstants:
+    """The legs of participant ``pp`` (:class:`ParticipantParams`, its ``tuning``)."""
+    tu = pp.tuning
+    fa, ra = pp.fatigue_ankle_per_s
+    fk, rk = pp.fatigue_hip_knee_per_s
+    return LegConstants(
+        dt_s=dt_s, stiffness_gain_at_mvc=pp.stiffness_gain_at_mvc,
+        yaw_range_rad=math.radians(pp.yaw_range_deg), motor_noise_k=pp.motor_noise_k,
+        stiffness_0=np.array(pp.leg_stiffness, dtype=float),
+        stiffness_cap=np.array(tu.leg_stiffness_cap) * (1.0 + pp.stiffness_gain_at_mvc),
+        damping_time_s=np.array(tu.leg_damping_time_s, dtype=float),
+        mvc=np.array(pp.mvc_foot) * pp.strength_scale,
+        noise_floor=pp.force_noise_floor_n * np.array(tu.noise_floor_scale, dtype=float),
+        fatigue_rate_per_s=np.tile(np.array((fk, fk, fa, fa, fa)) * pp.fatigue_scale, (2, 1)),
+        recovery_rate_per_s=np.tile(np.array((rk, rk, ra, ra, ra)), (2, 1)),
+        fatigue=FatigueRates(tu.fatigue_recruitment_per_s, tu.fatigue_relaxation_per_s,
+                             tu.fatigue_rest_recovery_factor),
+        ankle_damping_cap=tu.ankle_damping_cap,
+        yaw_command_beyond_rad=math.radians(tu.yaw_command_beyond_deg),
+        yaw_stiffening_scale_rad=math.radians(tu.yaw_stiffening_scale_deg),
+        yaw_stiffening_nm=tu.yaw_stiffening_nm)
 
 
 class LegState(NamedTuple):
@@ -71,6 +94,8 @@ def legs(c: LegConstants, s: LegState, xi: np.ndarray, xi_dot: np.ndarray,
     f_rate, r_rate, rates = c.fatigue_rate_per_s, c.recovery_rate_per_s, c.fatigue
     act, m_a, m_f, m_r = s.activation, s.m_active, s.m_fatigued, s.m_resting
     gain, noise_k = c.stiffness_gain_at_mvc, c.motor_noise_k
+    beyond, damping_cap = c.yaw_command_beyond_rad, c.ankle_damping_cap
+    stiffening_scale, stiffening_nm = c.yaw_stiffening_scale_rad, c.yaw_stiffening_nm
     for i in range(2):
         # the foot's own range: internal rotation is small (left foot: negative yaw)
         internal, external = yaw, 2.0 * yaw
@@ -78,18 +103,18 @@ def legs(c: LegConstants, s: LegState, xi: np.ndarray, xi_dot: np.ndarray,
         for r in range(5):
             eq = xi_eq[i, r]
             if r == 4:  # the command may aim past the range (pushing at the end stop)
-                eq = min(max(eq, lo - YAW_COMMAND_BEYOND_RAD), hi + YAW_COMMAND_BEYOND_RAD)
+                eq = min(max(eq, lo - beyond), hi + beyond)
             k = k0[r] * (1.0 + gain * act[i, r])
             k = min(k, k_cap[r])
             d = d_time[r] * k
             if r >= 2:
-                d = min(d, ANKLE_DAMPING_CAP)
+                d = min(d, damping_cap)
             foot_out[i, r] = k * (eq - xi[i, r]) - d * xi_dot[i, r]
         x4 = xi[i, 4]
         over = abs(x4) - (internal if (x4 > 0) == (i == RIGHT) else external)
         if over > 0:  # passive stiffening beyond the anatomical range
             foot_out[i, 4] -= math.copysign(
-                YAW_STIFFENING_NM * (math.exp(over / YAW_STIFFENING_SCALE_RAD) - 1.0), x4)
+                stiffening_nm * (math.exp(over / stiffening_scale) - 1.0), x4)
         for r in range(5):
             cap = mvc[r] * (m_a[i, r] + m_r[i, r])
             tau = min(max(foot_out[i, r], -cap), cap)

@@ -13,7 +13,7 @@ It is a *model*, assembled from the human motor-control pieces of :mod:`fourarm.
   object slipping between the palms) and what it can sustain (force capacity and fatigue).
 
 Two layers, each written once and compiled (plain Python under ``NUMBA_DISABLE_JIT=1``): the
-planning layer every ``planning_period_s`` (:func:`fourarm.operator.fastplan.plan`: senses, the
+planning layer every ``planning_period_s`` (:func:`fourarm.operator.planner.plan`: senses, the
 task plan over the eight sub-tasks, minimum-jerk moves with Fitts durations, visual correction,
 the neural equilibrium command of both feet and the hands' wrench) and the legs every control
 tick (:func:`fourarm.operator.legs.legs`: impedances, fatigue, noise). :func:`participant_tick`
@@ -23,42 +23,31 @@ the same function inside the compiled loop (``fourarm.trial.drive``).
 
 from __future__ import annotations
 
-import math
 from typing import NamedTuple
 
 import numpy as np
 
-from fourarm.jit import jit
-from fourarm.operator import fastplan
-from fourarm.operator.fastplan import (
-    I_DONE,
-    I_MODE_SWITCHES,
-    I_SCREWS_DONE,
-    I_STEP,
-    I_TICK,
-    PlanState,
-    new_plan_state,
-)
+from fourarm.jit import ensure_fresh_caches, jit
+from fourarm.operator import planner
 from fourarm.operator.legs import (
-    LEG_DAMPING_TIME_S,
     LegConstants,
     LegState,
     initial_leg_state,
+    leg_constants,
     legs,
 )
-from fourarm.operator.motor import FatigueRates
+from fourarm.operator.planner import PlanState, new_plan_state
 from fourarm.operator.population import ParticipantParams
 from fourarm.params.model import Params
 from fourarm.percept import P_XI, P_XID, Percept, percept_buffer
 
-STIFFNESS_CAP = (2500.0, 2500.0, 60.0, 40.0, 25.0)  # leg stiffness cap at rest (SI), x (1 + g)
 MAX_TRIAL_S = 600.0  # room in the step list for a trial this long
 
 
 class ParticipantModel(NamedTuple):
     """All of one participant the compiled tick needs."""
 
-    plan: PlanState  # the planning layer's state (``fourarm.operator.fastplan``)
+    plan: PlanState  # the planning layer's state (``fourarm.operator.planner``)
     legs_c: LegConstants
     legs_s: LegState
     plan_every: int  # control ticks per planning update
@@ -70,15 +59,14 @@ def participant_tick(vp: ParticipantModel, percept: np.ndarray, rng: np.random.G
     """One control tick of the participant on the percept buffer ``percept``: a planning update
     every ``plan_every`` ticks (it draws the legs' noise for the period), then the legs, which
     act on the platform pose felt now (mechanics, no delay). Writes ``foot_out`` (2, 5)."""
-    plan = vp.plan
-    iv = plan.iv
-    k = iv[I_TICK] % vp.plan_every
+    plan, tick = vp.plan, vp.plan.tick
+    k = tick[0] % vp.plan_every
     if k == 0:
-        fastplan.plan(plan, percept, rng, leg_rng)
+        planner.plan(plan, percept, rng, leg_rng)
     xi = percept[P_XI:P_XID].reshape((2, 5))
     xi_dot = percept[P_XID:P_XID + 10].reshape((2, 5))
     legs(vp.legs_c, vp.legs_s, xi, xi_dot, plan.xi_eq, plan.leg_noise[k], foot_out)
-    iv[I_TICK] += 1
+    tick[0] += 1
 
 
 class VirtualParticipant:
@@ -86,6 +74,7 @@ class VirtualParticipant:
     attributes are views of :attr:`model`, the one state the compiled tick updates."""
 
     def __init__(self, pp: ParticipantParams, trained: Params, rng_seed: int = 0):
+        ensure_fresh_caches()
         self.pp = pp
         self.name = pp.name
         self.p = trained
@@ -93,20 +82,7 @@ class VirtualParticipant:
         plan_every = max(1, int(round(pp.planning_period_s / dt_legs)))
         self.plan_every = plan_every
         self.dt = plan_every * dt_legs  # planning period (s)
-        fa, ra = pp.fatigue_ankle_per_s
-        fk, rk = pp.fatigue_hip_knee_per_s
-        legs_c = LegConstants(
-            dt_s=dt_legs, stiffness_gain_at_mvc=pp.stiffness_gain_at_mvc,
-            yaw_range_rad=math.radians(pp.yaw_range_deg), motor_noise_k=pp.motor_noise_k,
-            stiffness_0=np.array(pp.leg_stiffness, dtype=float),
-            stiffness_cap=np.array(STIFFNESS_CAP) * (1.0 + pp.stiffness_gain_at_mvc),
-            damping_time_s=np.array(LEG_DAMPING_TIME_S),
-            mvc=np.array(pp.mvc_foot) * pp.strength_scale,
-            noise_floor=pp.force_noise_floor_n * np.array((1, 1, 0.1, 0.1, 0.1)),
-            fatigue_rate_per_s=np.tile(np.array((fk, fk, fa, fa, fa)) * pp.fatigue_scale,
-                                       (2, 1)),
-            recovery_rate_per_s=np.tile(np.array((rk, rk, ra, ra, ra)), (2, 1)),
-            fatigue=FatigueRates())
+        legs_c = leg_constants(pp, dt_legs)
         max_plans = int(MAX_TRIAL_S / self.dt) + 2
         self.model = ParticipantModel(new_plan_state(pp, trained, plan_every, max_plans),
                                       legs_c, initial_leg_state(), plan_every)
@@ -133,16 +109,16 @@ class VirtualParticipant:
 
     @property
     def done(self) -> bool:
-        return bool(self.model.plan.iv[I_DONE])
+        return bool(self.model.plan.done[0])
 
     @property
     def screws_done(self) -> int:
-        return int(self.model.plan.iv[I_SCREWS_DONE])
+        return int(self.model.plan.screws_done[0])
 
     @property
     def step(self) -> int:
         """Index of the current step of the task plan."""
-        return int(self.model.plan.iv[I_STEP])
+        return int(self.model.plan.step[0])
 
     @property
     def xi_eq(self) -> np.ndarray:
@@ -160,5 +136,5 @@ class VirtualParticipant:
     def workload_proxies(self) -> dict:
         return {"foot_effort_integral_s": self.effort_integral,
                 "peak_fatigue": self.peak_fatigue,
-                "mode_switches_seen": int(self.model.plan.iv[I_MODE_SWITCHES]),
+                "mode_switches_seen": int(self.model.plan.mode_switches[0]),
                 "screws_done": self.screws_done}

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -19,6 +19,190 @@ from fourarm.params.io import _build
 
 MODEL_NAME = "fourarm-vp"
 MODEL_VERSION = "1.1"
+
+
+OURS = "ours, chosen so that the default participant does the 4A task as a trained person " \
+    "would (see docs/virtual-participant.md)"
+
+
+@dataclass(frozen=True)
+class ParticipantTuning:
+    """The constants of the participant model's task plan, perception and legs: what the
+    model's author chose where the literature gives no figure (units in the names; the
+    defaults are those every trial so far ran with). Set any of them in a participant TOML
+    under ``[tuning]``."""
+
+    # grasp (approach, touch, squeeze until the grasp is felt or shown)
+    grasp_clearance_m: float = _f(0.06, lo=0.0, hi=0.3,
+                                  doc="pre-grasp pose: palms this far outside the faces", src=OURS)
+    grasp_approach_x_max_m: float = _f(
+        -0.35, lo=-1.0, hi=0.0, doc="the approach passes in front of the object: palm x at "
+        "most this (world)", src=OURS)
+    grasp_squeeze_start_m: float = _f(0.02, lo=0.0, hi=0.1,
+                                      doc="how far inside the faces the palms aim at a new grasp",
+                                      src=OURS)
+    grasp_above_centre_m: float = _f(
+        0.015, lo=0.0, hi=0.1, doc="palms a little above the object's centre: edges clear the "
+        "supports", src=OURS)
+    grasp_touch_gap_m: float = _f(0.01, lo=0.0, hi=0.1,
+                                  doc="seen gap at which both palms count as touching", src=OURS)
+    grasp_touch_timeout_s: float = _f(2.5, lo=0.1, hi=30.0,
+                                      doc="squeeze anyway after touching this long", src=OURS)
+    grasp_touch_aim_m: float = _f(0.003, lo=0.0, hi=0.05,
+                                  doc="while touching, palms aim this far outside the faces",
+                                  src=OURS)
+    grasp_felt_threshold_n: float = _f(
+        4.0, lo=0.0, hi=100.0, doc="outward push on each foot felt as 'grasped' (individual "
+        "mapping)", src=OURS)
+    grasp_felt_duration_s: float = _f(0.2, lo=0.0, hi=5.0,
+                                      doc="how long the grasp must be felt", src=OURS)
+    grasp_squeeze_wait_s: float = _f(1.5, lo=0.0, hi=30.0,
+                                     doc="squeezing this long without a grasp: squeeze harder",
+                                     src=OURS)
+    grasp_squeeze_rate_m_s: float = _f(0.03, lo=0.0, hi=1.0,
+                                       doc="how fast the squeeze target deepens then", src=OURS)
+    squeeze_max_m: float = _f(0.12, lo=0.0, hi=0.5, doc="deepest squeeze target", src=OURS)
+    squeeze_min_m: float = _f(0.015, lo=0.0, hi=0.1,
+                              doc="shallowest squeeze target while relaxing a stable grasp",
+                              src=OURS)
+    squeeze_yaw_max_ranges: float = _f(
+        1.5, lo=0.0, hi=5.0, doc="largest squeeze yaw, in multiples of the yaw range", src=OURS)
+    released_close_rate_deg_s: float = _f(
+        10.0, lo=0.0, hi=200.0, doc="closing with yaw while regrasping in released mode",
+        src=OURS)
+    released_alarm_rate_deg_s: float = _f(
+        20.0, lo=0.0, hi=200.0, doc="closing with yaw when the display shows 'released' "
+        "while holding", src=OURS)
+    # seen slip (the object's height relative to the palms)
+    slip_filter_s: float = _f(0.0975, lo=0.001, hi=5.0,
+                              doc="time constant of the seen-slip low-pass", src=OURS)
+    slip_window_s: float = _f(0.5, lo=0.01, hi=5.0, doc="window of the seen slip rate",
+                              src=OURS)
+    slip_rate_threshold_m_s: float = _f(0.01, lo=0.0, hi=1.0,
+                                        doc="seen downward slip rate that means 'slipping'",
+                                        src=OURS)
+    slip_squeeze_rate_m_s: float = _f(0.04, lo=0.0, hi=1.0,
+                                      doc="squeeze deepening while slipping", src=OURS)
+    slip_yaw_rate_deg_s: float = _f(10.0, lo=0.0, hi=200.0,
+                                    doc="squeeze yaw increase while slipping", src=OURS)
+    relax_squeeze_rate_m_s: float = _f(0.002, lo=0.0, hi=1.0,
+                                       doc="effort economy: squeeze relaxing while stable",
+                                       src=OURS)
+    relax_yaw_rate_deg_s: float = _f(0.3, lo=0.0, hi=100.0,
+                                     doc="squeeze yaw relaxing while stable", src=OURS)
+    # carrying and placing
+    carry_lift_m: float = _f(0.08, lo=0.0, hi=0.5,
+                             doc="lift from a support before moving across", src=OURS)
+    carry_far_m: float = _f(0.05, lo=0.0, hi=1.0,
+                            doc="horizontal distance beyond which a carry lifts first",
+                            src=OURS)
+    carry_support_margin_m: float = _f(0.03, lo=0.0, hi=0.5,
+                                       doc="the object counts as on a support below the goal "
+                                       "height plus this", src=OURS)
+    move_extra_s: float = _f(0.5, lo=0.0, hi=10.0, doc="time added to each carry move",
+                             src=OURS)
+    carry_replan_tolerance_m: float = _f(0.03, lo=0.0, hi=0.5,
+                                         doc="the object reached the first move's end", src=OURS)
+    carry_arrival_tolerance_m: float = _f(0.02, lo=0.0, hi=0.5,
+                                          doc="the object reached the goal", src=OURS)
+    carry_settle_s: float = _f(0.3, lo=0.0, hi=10.0,
+                               doc="at the goal this long: the sub-task is done", src=OURS)
+    place_above_m: float = _f(0.04, lo=0.0, hi=0.5,
+                              doc="the approach pose above the scale or the final zone", src=OURS)
+    place_clearance_m: float = _f(0.002, lo=0.0, hi=0.05,
+                                  doc="aim this high above the support when placing", src=OURS)
+    # screwing
+    screw_angle_tolerance_deg: float = _f(8.0, lo=0.0, hi=45.0,
+                                          doc="roll error within which the hands screw",
+                                          src=OURS)
+    screw_roll_gain_per_s: float = _f(2.0, lo=0.0, hi=50.0,
+                                      doc="roll rate commanded per rad of roll error", src=OURS)
+    screw_roll_rate_max_rad_s: float = _f(1.2, lo=0.0, hi=10.0,
+                                          doc="largest roll rate commanded", src=OURS)
+    screw_anticipation_squeeze_m: float = _f(
+        0.02, lo=0.0, hi=0.1, doc="anticipatory grip before a screw: squeeze deeper",
+        src="people raise the grip force before a self-generated load (Flanagan & Wing 1993)")
+    screw_anticipation_yaw_deg: float = _f(
+        4.0, lo=0.0, hi=45.0, doc="... and add squeeze yaw",
+        src="Flanagan & Wing 1993 (the amount is ours)")
+    screw_key_frequency_hz: float = _f(1.0, lo=0.0, hi=10.0,
+                                       doc="rate of the key's alternating torque", src=OURS)
+    # releasing, losing, weighing, resting
+    release_open_m: float = _f(0.09, lo=0.0, hi=0.5, doc="first opening beyond the faces",
+                               src=OURS)
+    release_open_rate_m_s: float = _f(0.05, lo=0.0, hi=1.0,
+                                      doc="further opening while the palms do not come off",
+                                      src=OURS)
+    release_open_delay_s: float = _f(1.0, lo=0.0, hi=10.0, doc="... starting this late",
+                                     src=OURS)
+    release_open_max_m: float = _f(0.25, lo=0.0, hi=1.0, doc="widest opening", src=OURS)
+    release_gap_m: float = _f(0.03, lo=0.0, hi=0.5,
+                              doc="seen gap on both sides: the object is released", src=OURS)
+    lost_gap_m: float = _f(0.03, lo=0.0, hi=0.5,
+                           doc="seen gap on one side: the object is no longer held", src=OURS)
+    lost_drop_m: float = _f(0.06, lo=0.0, hi=0.5,
+                            doc="the object this far below the palms: no longer held", src=OURS)
+    weigh_reading_kg: float = _f(0.1, lo=0.0, hi=10.0,
+                                 doc="a scale reading above this counts as weighing", src=OURS)
+    weigh_stable_s: float = _f(1.0, lo=0.0, hi=30.0, doc="reading the scale this long",
+                               src=OURS)
+    rest_tolerance_m: float = _f(0.03, lo=0.0, hi=0.5,
+                                 doc="palms this close to the rest pose: the trial is done",
+                                 src=OURS)
+    # visual correction of the equilibrium command
+    coordinated_gain_per_skill: float = _f(
+        2.0, lo=0.0, hi=20.0, doc="coordinated: correction gain (1 + g skill) per second",
+        src=OURS)
+    lead_limit_m: float = _f(0.04, lo=0.0, hi=0.5,
+                             doc="coordinated: no further push while the foot leads the palms "
+                             "by this much", src=OURS)
+    correction_gain_per_skill: float = _f(1.5, lo=0.0, hi=20.0,
+                                          doc="individual: correction gain (g skill) per second",
+                                          src=OURS)
+    correction_max_m: float = _f(0.05, lo=0.0, hi=0.5, doc="largest visual correction",
+                                 src=OURS)
+    sideways_m: float = _f(0.03, lo=0.0, hi=0.5,
+                           doc="the dominant palm this far from its goal along y: the other "
+                           "foot lags (bipedal transport)", src=OURS)
+    centre_limit_fraction: float = _f(0.9, lo=0.1, hi=1.0,
+                                      doc="coordinated centre command within this fraction of "
+                                      "the platform's joint limits", src=OURS)
+    fitts_target_width_m: float = _f(0.02, lo=0.001, hi=0.5,
+                                     doc="target width W of the moves' Fitts time", src=OURS)
+    move_time_factor: float = _f(2.0, lo=0.1, hi=10.0,
+                                 doc="a move lasts this many Fitts times (a slow, careful move)",
+                                 src=OURS)
+    visual_noise_m: float = _f(0.001, lo=0.0, hi=0.05,
+                               doc="std of the seen positions' slowly varying error", src=OURS)
+    visual_noise_correlation_s: float = _f(0.2, lo=0.001, hi=10.0,
+                                           doc="its AR(1) correlation time", src=OURS)
+    # legs
+    leg_stiffness_cap: tuple = _f(
+        (2500.0, 2500.0, 60.0, 40.0, 25.0), lo=0.0, hi=1e5, length=5,
+        doc="stiffness cap at rest per joint group, times (1 + the gain at MVC)", src=OURS)
+    leg_damping_time_s: tuple = _f((0.03, 0.03, 0.01, 0.01, 0.01), lo=0.0, hi=1.0, length=5,
+                                   doc="leg damping D = c K per joint group", src=OURS)
+    ankle_damping_cap: float = _f(0.8, lo=0.0, hi=100.0,
+                                  doc="N·m·s/rad: keeps the 200 Hz foot loop well damped",
+                                  src=OURS)
+    yaw_command_beyond_deg: float = _f(10.0, lo=0.0, hi=90.0,
+                                       doc="how far past its range the yaw command may aim",
+                                       src=OURS)
+    yaw_stiffening_scale_deg: float = _f(3.0, lo=0.1, hi=45.0,
+                                         doc="e-folding angle of the passive stiffening beyond "
+                                         "the anatomical yaw range", src=OURS)
+    yaw_stiffening_nm: float = _f(0.5, lo=0.0, hi=100.0, doc="its torque scale", src=OURS)
+    noise_floor_scale: tuple = _f((1.0, 1.0, 0.1, 0.1, 0.1), lo=0.0, hi=10.0, length=5,
+                                  doc="force_noise_floor_n per joint group (N, N·m)", src=OURS)
+    fatigue_recruitment_per_s: float = _f(10.0, lo=0.0, hi=1000.0,
+                                          doc="L_D of the three-compartment model",
+                                          src="Xia & Frey Law 2008")
+    fatigue_relaxation_per_s: float = _f(10.0, lo=0.0, hi=1000.0,
+                                         doc="L_R of the three-compartment model",
+                                         src="Xia & Frey Law 2008")
+    fatigue_rest_recovery_factor: float = _f(15.0, lo=1.0, hi=100.0,
+                                             doc="recovery r times faster at rest",
+                                             src="Looft et al. 2018")
 
 
 @dataclass(frozen=True)
@@ -85,6 +269,7 @@ class ParticipantParams:
                                 src="ours, from ref-data §5b")
     screw_push_n: float = _f(8.0, lo=0.0, hi=100.0, doc="net push along the screw axis",
                              src="ours")
+    tuning: ParticipantTuning = field(default_factory=ParticipantTuning)
 
 
 def participant_from_dict(data: dict, base: ParticipantParams | None = None):

@@ -17,6 +17,7 @@ from typing import NamedTuple
 import mujoco
 import numpy as np
 
+from fourarm.control.spatial import copy2
 from fourarm.jit import inline
 from fourarm.sim import native
 from fourarm.strategies.state import Sensed
@@ -165,7 +166,7 @@ def command_arm(tw: TwinArrays, i: int, force_n: np.ndarray, torque_nm: np.ndarr
         for r in range(6):
             jjt[r, r] += PINV_DAMPING
         pinv = J.T @ np.linalg.inv(jjt)
-        projector[i] = np.eye(7) - J.T @ pinv.T
+        copy2(projector[i], np.eye(7) - J.T @ pinv.T)
         null_age[i] = NULLSPACE_REFRESH_TICKS
     null_age[i] -= 1
     N = projector[i]

@@ -17,7 +17,7 @@ import mujoco
 import numpy as np
 from numba import config, types
 
-from fourarm.jit import inline
+from fourarm.jit import ensure_fresh_caches, inline
 
 PYTHON_MODE = bool(config.DISABLE_JIT)
 _loaded: bool | None = None
@@ -29,6 +29,7 @@ def ensure_loaded() -> bool:
     """Make libmujoco's symbols visible to numba's linker (once); False where it cannot be
     found (then only the Python mode can step the physics)."""
     global _loaded
+    ensure_fresh_caches()
     if _loaded is None:
         import llvmlite.binding as llvm
 

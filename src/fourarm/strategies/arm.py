@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from fourarm.control import laws
+from fourarm.control.spatial import copy1, copy2, fill1, fill2
 from fourarm.jit import inline
 from fourarm.strategies.state import Sensed, StrategyConstants, StrategyState, TickOutput
 
@@ -27,13 +28,13 @@ def arm_command(k: StrategyConstants, s: StrategyState, x: Sensed, i: int,
     t_out, w_out = out.torque_control_nm, out.palm_angvel_desired_rad_s
     v = laws.saturate_speed(v_desired, speed_limit_m_s)
     v = laws.limit_descent(v, z, z_min, dt_s)
-    v_out[i] = v
-    basis[i] = laws.damping_direction(basis[i], v, basis_min)
-    f_out[i] = laws.ds_impedance_force(v, vel, basis[i], d1, d2)
+    copy1(v_out[i], v)
+    copy1(basis[i], laws.damping_direction(basis[i], v, basis_min))
+    copy1(f_out[i], laws.ds_impedance_force(v, vel, basis[i], d1, d2))
     torque, omega_d = laws.orientation_command(quat, z_od, omega_h_world, angvel, k_o, d_o,
                                                k_omega, clip)
-    t_out[i] = torque
-    w_out[i] = omega_d
+    copy1(t_out[i], torque)
+    copy1(w_out[i], omega_d)
 
 
 @inline
@@ -46,15 +47,15 @@ def hold(k: StrategyConstants, x: Sensed, out: TickOutput) -> None:
     out.squeeze_rate_m_s[0] = 0.0
     out.distance_norm_m[0] = np.nan
     out.release_distance_m[0] = np.nan
-    out.force_normal_meas_n[:] = np.nan
-    out.force_normal_des_n[:] = 0.0
-    out.force_window_mean_n[:] = np.nan
-    out.self_rotation_rad_s[:] = 0.0
-    out.palm_velocity_desired_m_s[:] = 0.0
-    out.palm_angvel_desired_rad_s[:] = 0.0
-    out.attractor_m[:] = np.nan
-    out.palm_normal_desired[:] = k.palm_normal_desired
-    out.platform_torque_reflected[:] = 0.0
+    fill1(out.force_normal_meas_n, np.nan)
+    fill1(out.force_normal_des_n, 0.0)
+    fill1(out.force_window_mean_n, np.nan)
+    fill1(out.self_rotation_rad_s, 0.0)
+    fill2(out.palm_velocity_desired_m_s, 0.0)
+    fill2(out.palm_angvel_desired_rad_s, 0.0)
+    fill2(out.attractor_m, np.nan)
+    copy2(out.palm_normal_desired, k.palm_normal_desired)
+    fill2(out.platform_torque_reflected, 0.0)
     vel, angvel, xi_dot = x.palm_velocity_m_s, x.palm_angvel_rad_s, x.xi_dot
     force, torque, plat = out.force_control_n, out.torque_control_nm, out.platform_torque_command
     d_o, d_m, effort = k.orientation_damping, k.platform_damping, k.effort_limit

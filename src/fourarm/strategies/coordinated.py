@@ -12,6 +12,7 @@ import math
 import numpy as np
 
 from fourarm.control import laws
+from fourarm.control.spatial import copy1, fill1
 from fourarm.jit import inline
 from fourarm.strategies import haptics
 from fourarm.strategies.individual import map_pose, palms_separated
@@ -60,7 +61,7 @@ def latch(k: StrategyConstants, s: StrategyState, x: Sensed, distance_m: np.ndar
         for r in range(3):
             offset[r] = 0.5 * (pos[0, r] + pos[1, r]) - c[r]
     else:
-        offset[:] = 0.0
+        fill1(offset, 0.0)
 
 
 @inline
@@ -104,13 +105,13 @@ def coordinated(k: StrategyConstants, s: StrategyState, x: Sensed, grasped: bool
     for r in range(3):  # eq. 17 (C+F) / eq. 24 (C, no target force)
         v_d[0, r] = v_c[r] - 0.5 * v_dd[r] + (f_l / d1 + squeeze) * n_l[r]
         v_d[1, r] = v_c[r] + 0.5 * v_dd[r] - (f_r / d1 + squeeze) * n_l[r]
-    normals[0] = n_l
-    normals[1] = n_r
+    copy1(normals[0], n_l)
+    copy1(normals[1], n_r)
     sign_j = 1.0 if j == LEFT else -1.0  # n^j
     for r in range(3):  # omega_d,h = omega_h n^j on both robots (Appendix B)
         w_h[0, r] = omega_h * sign_j * n_l[r]
         w_h[1, r] = omega_h * sign_j * n_l[r]
-    reflected[1 - j] = 0.0
+    fill1(reflected[1 - j], 0.0)
     haptics.reflect_coordinated(k, x.palm_force_n[j], f_des[j], normals[j], reflected[j])
     for r in range(3):
         attractor[0, r] = c[r] - 0.5 * x_dd[r]

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from fourarm.control import laws
+from fourarm.control.spatial import copy1
 from fourarm.jit import inline
 from fourarm.strategies.state import Sensed, StrategyConstants, TickOutput
 
@@ -58,6 +59,6 @@ def platform_command(k: StrategyConstants, x: Sensed, out: TickOutput) -> None:
     k_m, d_m = k.platform_stiffness, k.platform_damping
     for i in range(2):
         tau_d = laws.clip_symmetric(reflected[i], haptic)
-        reflected[i] = tau_d
-        command[i] = laws.clip_symmetric(laws.platform_torque(tau_d, xi[i], xi_dot[i], k_m, d_m),
-                                         effort)
+        copy1(reflected[i], tau_d)
+        copy1(command[i], laws.clip_symmetric(
+            laws.platform_torque(tau_d, xi[i], xi_dot[i], k_m, d_m), effort))

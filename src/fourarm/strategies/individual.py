@@ -8,7 +8,7 @@ import math
 import numpy as np
 
 from fourarm.control import laws
-from fourarm.control.spatial import deadzone
+from fourarm.control.spatial import copy1, deadzone, fill1
 from fourarm.jit import inline
 from fourarm.strategies import haptics
 from fourarm.strategies.state import RIGHT, Sensed, StrategyConstants, StrategyState, TickOutput
@@ -67,10 +67,10 @@ def individual(k: StrategyConstants, x: Sensed, grasped: bool, attractors: np.nd
         if use_force:
             f_des[i] = f_t  # eq. 11
             v = v + (f_t / k.d1_n_s_per_m) * palm_normals[i]  # eq. 10
-        v_d[i] = v
-        w_h[i] = omega_h[i] * palm_normals[i]  # omega_d,h = omega_h^i z_o^i (Appendix B)
-        z_out[i] = z_od[i]
-        attr_out[i] = attractors[i]
+        copy1(v_d[i], v)
+        copy1(w_h[i], omega_h[i] * palm_normals[i])  # omega_d,h = omega_h^i z_o^i (App. B)
+        copy1(z_out[i], z_od[i])
+        copy1(attr_out[i], attractors[i])
         rot_out[i] = omega_h[i]
         haptics.reflect_individual(k, force[i], f_des[i], palm_normals[i], reflected[i])
 
@@ -87,17 +87,17 @@ def fetching(k: StrategyConstants, s: StrategyState, x: Sensed, attractors: np.n
     f_des, z_out, attr_out = out.force_normal_des_n, out.palm_normal_desired, out.attractor_m
     rot_out, reflected = out.self_rotation_rad_s, out.platform_torque_reflected
     for i in range(2):
-        z_out[i] = z_od[i]
-        attr_out[i] = attractors[i]
+        copy1(z_out[i], z_od[i])
+        copy1(attr_out[i], attractors[i])
         rot_out[i] = omega_h[i]
         f_des[i] = 0.0
         if fetched[i]:
-            v_d[i] = laws.linear_ds(gain, attractors[i], pos[i])
-            w_h[i] = omega_h[i] * palm_normals[i]
+            copy1(v_d[i], laws.linear_ds(gain, attractors[i], pos[i]))
+            copy1(w_h[i], omega_h[i] * palm_normals[i])
             haptics.reflect_individual(k, force[i], 0.0, palm_normals[i], reflected[i])
         else:
-            v_d[i] = 0.0
-            w_h[i] = 0.0
+            fill1(v_d[i], 0.0)
+            fill1(w_h[i], 0.0)
             haptics.fetch_cue(k, pos[i], attractors[i], reflected[i])
 
 

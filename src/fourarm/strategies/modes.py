@@ -50,14 +50,14 @@ def transition(k: StrategyConstants, s: StrategyState, x: Sensed, grasped: bool,
             mode, start = COORDINATED, True
         elif distance_norm_m > release_distance(k, s):
             mode = FETCHING
-            fetched[:] = False
+            fetched[0] = fetched[1] = False
     if mode == FETCHING:
         for i in range(2):
             if distance_to(attractors[i], pos[i]) < k.fetch_tolerance_m:
                 fetched[i] = True
         if fetched[0] and fetched[1]:
             mode = INDIVIDUAL
-            fetched[:] = False
+            fetched[0] = fetched[1] = False
     s.mode[0] = mode
     if start:
         latch(k, s, x, distance_m)

@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from fourarm.jit import specialized
+from fourarm.jit import ensure_fresh_caches, specialized
 from fourarm.params.model import Params
 from fourarm.strategies import arm
 from fourarm.strategies.state import (
@@ -43,6 +43,7 @@ class SharedControl:
         default ``params.strategy``."""
         from fourarm.strategies.registry import constants_for
 
+        ensure_fresh_caches()
         self.params = params
         self.name = variant or params.strategy
         self.constants = constants_for(params, variant)

@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from fourarm.control.spatial import palm_normal
+from fourarm.control.spatial import copy1, palm_normal
 from fourarm.jit import inline, jit
 from fourarm.strategies import arm, coordinated, grasp, haptics, individual, modes
 from fourarm.strategies.state import (
@@ -64,7 +64,7 @@ def tick(k: StrategyConstants, s: StrategyState, x: Sensed, dt_s: float,
     f_meas, f_mean = out.force_normal_meas_n, out.force_window_mean_n
     palm_normals = np.empty((2, 3))
     for i in range(2):  # eq. 12 on the measured normal forces
-        palm_normals[i] = palm_normal(quat[i])
+        copy1(palm_normals[i], palm_normal(quat[i]))
         f_meas[i] = grasp.normal_force(force[i], palm_normals[i])
     grasp.push_window(s, f_meas, f_mean)
     grasped = grasp.is_grasped(f_mean, k.grasp_threshold_n)

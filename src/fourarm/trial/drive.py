@@ -16,7 +16,6 @@ from __future__ import annotations
 import numpy as np
 
 from fourarm.jit import jit
-from fourarm.operator.fastplan import I_DONE, I_SCREWS_DONE
 from fourarm.operator.participant import ParticipantModel, VirtualParticipant, participant_tick
 from fourarm.sim.loop import ClosedLoop, LoopState, next_tick
 
@@ -27,15 +26,18 @@ def run_participant(ls: LoopState, vp: ParticipantModel, limit: int,
                     leg_rng: np.random.Generator) -> int:
     """Up to ``limit`` ticks of the loop ``ls`` driven by the participant ``vp``; stops one
     tick after the participant is done. Returns the number of ticks run."""
+    percept, foot, hand, screws = ls.percept, ls.foot, ls.hand, ls.screws_done
+    plan = vp.plan
+    hands, done, screws_done = plan.hand, plan.done, plan.screws_done
     ran = 0
     while ran < limit:
-        participant_tick(vp, ls.percept, rng, leg_rng, ls.foot)
+        participant_tick(vp, percept, rng, leg_rng, foot)
         for r in range(6):
-            ls.hand[r] = vp.plan.hand[r]
-        ls.screws_done[0] = vp.plan.iv[I_SCREWS_DONE]
+            hand[r] = hands[r]
+        screws[0] = screws_done[0]
         next_tick(ls, twin_rng)
         ran += 1
-        if vp.plan.iv[I_DONE] == 1:
+        if done[0]:
             break
     return ran
 
