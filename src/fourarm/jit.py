@@ -9,12 +9,10 @@ trials run can be stepped through in a debugger, as plain Python (robosuite's
 
 from __future__ import annotations
 
+import numpy as np
 from numba import config, njit, typeof
 
 jit = njit(cache=True)
-# for the small functions of the hot path: inlined into their compiled callers (numba IR), so
-# that no call boundary copies the named structs they take; still callable on their own
-inline = njit(cache=True)
 
 
 def specialized(dispatcher, *args):
@@ -46,7 +44,7 @@ def compiled_sources(package_dir: str | None = None) -> list[str]:
                 path = os.path.join(dirpath, name)
                 with open(path, encoding="utf-8") as f:
                     text = f.read()
-                if "@jit" in text or "@inline" in text:
+                if "@jit" in text:
                     found.append(path)
     return sorted(found)
 
@@ -100,3 +98,26 @@ def ensure_fresh_caches(package_dir: str | None = None, cache_dirs=None) -> bool
     except OSError:  # a read-only install: numba then compiles in memory
         return False
     return True
+
+
+def as_record(values) -> np.recarray:
+    """A named tuple of numbers and fixed-size arrays as a one-element record array (numpy
+    structured dtype, one field per name). Compiled code takes ``rec[0]`` and reads and writes
+    its fields by name (``st.step += 1``, ``st.via[i, 2] = z``); a record is passed as one
+    pointer, so a struct of a hundred fields costs nothing to pass between functions, unlike
+    a named tuple of arrays. In Python ``rec[0]`` is a ``numpy.record`` with the same
+    attribute access."""
+    fields = []
+    for name, v in zip(values._fields, values, strict=True):
+        a = np.asarray(v)
+        if a.dtype.kind == "b":
+            dt = np.bool_
+        elif a.dtype.kind in "iu":
+            dt = np.int64
+        else:
+            dt = np.float64
+        fields.append((name, dt, a.shape) if a.shape else (name, dt))
+    rec = np.zeros(1, dtype=np.dtype(fields, align=True)).view(np.recarray)
+    for name, v in zip(values._fields, values, strict=True):
+        rec[name][0] = v
+    return rec

@@ -23,12 +23,12 @@ from fourarm.control.spatial import (
     quat_mul,
     quat_rotate,
 )
-from fourarm.jit import inline
+from fourarm.jit import jit
 
 # --------------------------------------------------------------------------- eq. 3
 
 
-@inline
+@jit
 def damping_direction(prev_e: np.ndarray, xdot_d: np.ndarray, min_speed: float) -> np.ndarray:
     """First eigenvector of D (unit, along the desired velocity).
 
@@ -41,7 +41,7 @@ def damping_direction(prev_e: np.ndarray, xdot_d: np.ndarray, min_speed: float) 
     return xdot_d / n
 
 
-@inline
+@jit
 def damping_matrix(e: np.ndarray, d1: float, d2: float) -> np.ndarray:
     """D = Q diag(d1, d2, d2) Q^T with Q's first column e (eq. 3).
 
@@ -51,7 +51,7 @@ def damping_matrix(e: np.ndarray, d1: float, d2: float) -> np.ndarray:
     return d2 * np.eye(3) + (d1 - d2) * np.outer(e, e)
 
 
-@inline
+@jit
 def ds_impedance_force(
     xdot_d: np.ndarray, xdot: np.ndarray, e: np.ndarray, d1: float, d2: float
 ) -> np.ndarray:
@@ -64,7 +64,7 @@ def ds_impedance_force(
 # --------------------------------------------------------------------------- eq. 4 + Appendix B
 
 
-@inline
+@jit
 def alignment_error(z_o: np.ndarray, z_od: np.ndarray) -> np.ndarray:
     """Axis-angle vector zeta~ of the rotation R~ that aligns z_o with z_o,d (Appendix B).
 
@@ -91,7 +91,7 @@ def alignment_error(z_o: np.ndarray, z_od: np.ndarray) -> np.ndarray:
     return np.array((f * kx, f * ky, f * kz))
 
 
-@inline
+@jit
 def alignment_angular_velocity(
     quat_wxyz: np.ndarray, zeta: np.ndarray, k_omega: float, clip_rad: float
 ) -> np.ndarray:
@@ -109,7 +109,7 @@ def alignment_angular_velocity(
     return quat_rotate(q, omega_ee)
 
 
-@inline
+@jit
 def orientation_torque(
     zeta: np.ndarray,
     omega_d: np.ndarray,
@@ -121,7 +121,7 @@ def orientation_torque(
     return k_o * zeta + d_o * (omega_d - omega)
 
 
-@inline
+@jit
 def orientation_command(
     quat_wxyz: np.ndarray,
     z_od: np.ndarray,
@@ -142,7 +142,7 @@ def orientation_command(
 # --------------------------------------------------------------------------- eq. 6
 
 
-@inline
+@jit
 def platform_torque(
     tau_d: np.ndarray, xi: np.ndarray, xi_dot: np.ndarray, k_m: np.ndarray, d_m: np.ndarray
 ) -> np.ndarray:
@@ -153,7 +153,7 @@ def platform_torque(
 # --------------------------------------------------------------------------- eq. 7, 10, 16
 
 
-@inline
+@jit
 def linear_ds(gain: np.ndarray, attractor: np.ndarray, x: np.ndarray) -> np.ndarray:
     """Eq. 7 / 16: xdot_d = A (x_d - x), A diagonal (3,)."""
     return gain * (attractor - x)
@@ -162,7 +162,7 @@ def linear_ds(gain: np.ndarray, attractor: np.ndarray, x: np.ndarray) -> np.ndar
 # --------------------------------------------------------------------------- eq. 31
 
 
-@inline
+@jit
 def smooth_step(x: float, a: float, b: float) -> float:
     """Eq. 31: 0 below a, 1 above b, (1 - cos(pi (x - a)/(b - a)))/2 in between."""
     if x < a:
@@ -172,7 +172,7 @@ def smooth_step(x: float, a: float, b: float) -> float:
     return 0.5 * (1.0 - math.cos(math.pi * (x - a) / (b - a)))
 
 
-@inline
+@jit
 def modulated_target_forces(
     xdot_d_center: np.ndarray,
     n_left: np.ndarray,
@@ -199,13 +199,13 @@ def modulated_target_forces(
 # --------------------------------------------------------------------------- saturations
 
 
-@inline
+@jit
 def saturate_speed(xdot_d: np.ndarray, limit: float) -> np.ndarray:
     """Bound ||xdot_d|| (lab code: 0.3 m/s individual, 0.4 m/s coordinated)."""
     return clip_norm(xdot_d, limit)
 
 
-@inline
+@jit
 def limit_descent(xdot_d: np.ndarray, z: float, z_min: float, dt_s: float) -> np.ndarray:
     """Minimum palm height (lab code: 0.15 m): never command a descent that would cross z_min
     within one control period; at or below z_min, no descent at all."""
@@ -217,7 +217,7 @@ def limit_descent(xdot_d: np.ndarray, z: float, z_min: float, dt_s: float) -> np
     return xdot_d
 
 
-@inline
+@jit
 def clip_symmetric(v: np.ndarray, limit: np.ndarray) -> np.ndarray:
     """Element-wise clip to [-limit, limit] (reflected-torque and input limits)."""
     return np.minimum(np.maximum(v, -limit), limit)

@@ -10,10 +10,10 @@ import math
 
 import numpy as np
 
-from fourarm.jit import inline
+from fourarm.jit import jit
 
 
-@inline
+@jit
 def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """a x b for 3-vectors."""
     a0, a1, a2 = a[0], a[1], a[2]
@@ -21,17 +21,17 @@ def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.array((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0))
 
 
-@inline
+@jit
 def dot3(a: np.ndarray, b: np.ndarray) -> float:
     return float(a[0] * b[0] + a[1] * b[1] + a[2] * b[2])
 
 
-@inline
+@jit
 def norm3(a: np.ndarray) -> float:
     return math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
 
 
-@inline
+@jit
 def quat_mul(p: np.ndarray, q: np.ndarray) -> np.ndarray:
     """Hamilton product p * q (wxyz)."""
     pw, px, py, pz = p[0], p[1], p[2], p[3]
@@ -44,13 +44,13 @@ def quat_mul(p: np.ndarray, q: np.ndarray) -> np.ndarray:
     ))
 
 
-@inline
+@jit
 def quat_conj(q: np.ndarray) -> np.ndarray:
     """Conjugate = inverse of a unit quaternion."""
     return np.array((q[0], -q[1], -q[2], -q[3]))
 
 
-@inline
+@jit
 def quat_from_axis_angle(v: np.ndarray) -> np.ndarray:
     """Unit quaternion of the rotation vector v (axis * angle, rad)."""
     th = norm3(v)
@@ -60,7 +60,7 @@ def quat_from_axis_angle(v: np.ndarray) -> np.ndarray:
     return np.array((math.cos(0.5 * th), s * v[0], s * v[1], s * v[2]))
 
 
-@inline
+@jit
 def quat_to_matrix(q: np.ndarray) -> np.ndarray:
     """Rotation matrix of a unit quaternion (wxyz)."""
     w, x, y, z = q[0], q[1], q[2], q[3]
@@ -71,7 +71,7 @@ def quat_to_matrix(q: np.ndarray) -> np.ndarray:
     ))
 
 
-@inline
+@jit
 def quat_rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     """R(q) v."""
     w, x, y, z = q[0], q[1], q[2], q[3]
@@ -86,14 +86,14 @@ def quat_rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     ))
 
 
-@inline
+@jit
 def palm_normal(q: np.ndarray) -> np.ndarray:
     """z_o: the third column of R(q) (the palm normal is the tool frame's z axis)."""
     w, x, y, z = q[0], q[1], q[2], q[3]
     return np.array((2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)))
 
 
-@inline
+@jit
 def clip_norm(v: np.ndarray, limit: float) -> np.ndarray:
     """v scaled down so that ||v|| <= limit (direction kept)."""
     n = norm3(v)
@@ -102,7 +102,7 @@ def clip_norm(v: np.ndarray, limit: float) -> np.ndarray:
     return v
 
 
-@inline
+@jit
 def deadzone(x: float, width: float) -> float:
     """Continuous dead zone: 0 inside [-width, width], shifted linear outside."""
     if x > width:
@@ -117,14 +117,14 @@ def deadzone(x: float, width: float) -> float:
 # (seconds of first compile each).
 
 
-@inline
+@jit
 def copy1(dst: np.ndarray, src: np.ndarray) -> None:
     """``dst[:] = src`` for 1-D arrays of the same length."""
     for r in range(dst.shape[0]):
         dst[r] = src[r]
 
 
-@inline
+@jit
 def copy2(dst: np.ndarray, src: np.ndarray) -> None:
     """``dst[:] = src`` for 2-D arrays of the same shape."""
     for i in range(dst.shape[0]):
@@ -132,14 +132,14 @@ def copy2(dst: np.ndarray, src: np.ndarray) -> None:
             dst[i, r] = src[i, r]
 
 
-@inline
+@jit
 def fill1(dst: np.ndarray, value: float) -> None:
     """``dst[:] = value`` for a 1-D array."""
     for r in range(dst.shape[0]):
         dst[r] = value
 
 
-@inline
+@jit
 def fill2(dst: np.ndarray, value: float) -> None:
     """``dst[:] = value`` for a 2-D array."""
     for i in range(dst.shape[0]):

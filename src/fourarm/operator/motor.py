@@ -19,7 +19,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from fourarm.jit import inline
+from fourarm.jit import jit
 
 
 def minimum_jerk(x0, xf, t_s: float, duration_s: float):
@@ -41,7 +41,7 @@ def fitts_time(amplitude: float, width: float, a_s: float, b_s_per_bit: float) -
     return a_s + b_s_per_bit * math.log2(abs(amplitude) / width + 1.0)
 
 
-@inline
+@jit
 def signal_dependent_noise(u: float, k: float, xi: float, floor: float,
                            xi_floor: float) -> float:
     """u (1 + k xi) plus a small constant-variance floor ``floor * xi_floor`` (N, N·m);
@@ -71,7 +71,7 @@ class FatigueRates(NamedTuple):
     rest_recovery_factor: float = 15.0
 
 
-@inline
+@jit
 def fatigue_step(m_a: float, m_f: float, m_r: float, target_load: float, f: float, r: float,
                  rates: FatigueRates, dt_s: float) -> tuple[float, float, float]:
     """One step of the three-compartment model (Xia & Frey Law 2008) for one muscle group:

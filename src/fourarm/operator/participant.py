@@ -59,14 +59,15 @@ def participant_tick(vp: ParticipantModel, percept: np.ndarray, rng: np.random.G
     """One control tick of the participant on the percept buffer ``percept``: a planning update
     every ``plan_every`` ticks (it draws the legs' noise for the period), then the legs, which
     act on the platform pose felt now (mechanics, no delay). Writes ``foot_out`` (2, 5)."""
-    plan, tick = vp.plan, vp.plan.tick
-    k = tick[0] % vp.plan_every
+    plan = vp.plan
+    st = plan.m[0]
+    k = st.tick % vp.plan_every
     if k == 0:
         planner.plan(plan, percept, rng, leg_rng)
     xi = percept[P_XI:P_XID].reshape((2, 5))
     xi_dot = percept[P_XID:P_XID + 10].reshape((2, 5))
-    legs(vp.legs_c, vp.legs_s, xi, xi_dot, plan.xi_eq, plan.leg_noise[k], foot_out)
-    tick[0] += 1
+    legs(vp.legs_c, vp.legs_s, xi, xi_dot, st.xi_eq, plan.leg_noise[k], foot_out)
+    st.tick += 1
 
 
 class VirtualParticipant:
@@ -102,28 +103,28 @@ class VirtualParticipant:
 
     def hands(self):
         """(force N, torque N·m) the hands apply on the object, world frame, at its centre."""
-        h = self.model.plan.hand
+        h = self.model.plan.memory.hand
         return h[:3].copy(), h[3:].copy()
 
     # ------------------------------------------------------------ views
 
     @property
     def done(self) -> bool:
-        return bool(self.model.plan.done[0])
+        return bool(self.model.plan.memory.done)
 
     @property
     def screws_done(self) -> int:
-        return int(self.model.plan.screws_done[0])
+        return int(self.model.plan.memory.screws_done)
 
     @property
     def step(self) -> int:
         """Index of the current step of the task plan."""
-        return int(self.model.plan.step[0])
+        return int(self.model.plan.memory.step)
 
     @property
     def xi_eq(self) -> np.ndarray:
         """The neural equilibrium command of both feet (2, 5), held between updates."""
-        return self.model.plan.xi_eq
+        return self.model.plan.memory.xi_eq
 
     @property
     def effort_integral(self) -> float:
@@ -136,5 +137,5 @@ class VirtualParticipant:
     def workload_proxies(self) -> dict:
         return {"foot_effort_integral_s": self.effort_integral,
                 "peak_fatigue": self.peak_fatigue,
-                "mode_switches_seen": int(self.model.plan.mode_switches[0]),
+                "mode_switches_seen": int(self.model.plan.memory.mode_switches),
                 "screws_done": self.screws_done}

@@ -15,7 +15,9 @@ Once per planning period (:func:`plan`), from the percept buffer the closed loop
 
 One implementation, compiled (plain Python under ``NUMBA_DISABLE_JIT=1``). Its constants are
 :class:`PlannerConstants` (from :class:`~fourarm.operator.population.ParticipantParams`, its
-``tuning`` and the trained strategy's parameters), its memory :class:`PlanState`, both named.
+``tuning`` and the trained strategy's parameters), its memory :class:`PlanMemory`; both are
+held as one-element record arrays in a :class:`PlanState`, and every function reads their
+fields by name (``k = s.k[0]``, ``st = s.m[0]``).
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ from typing import NamedTuple
 import numpy as np
 
 from fourarm.control.spatial import copy1, copy2, fill1, fill2
-from fourarm.jit import inline, jit
+from fourarm.jit import as_record, jit
 from fourarm.params.geometry import SCALE_HALF_M, SCREW_ANGLES_DEG
 from fourarm.percept import MODE_NAMES, P_MODE, P_PALMS, P_T, P_XI
 
@@ -147,64 +149,77 @@ class PlannerConstants(NamedTuple):
     sideways_m: float
     fitts_target_width_m: float
     move_time_factor: float
+    screw_rad: np.ndarray  # (4,) the screws' roll angles
 
 
-class PlanState(NamedTuple):
-    """The planning layer's memory (updated in place; scalars are one-element arrays)."""
+class PlanMemory(NamedTuple):
+    """What the planning layer remembers between updates (one record, updated in place)."""
 
-    k: PlannerConstants
-    steps: np.ndarray  # (capacity, 2) int64 the task plan: kind, goal
-    n_steps: np.ndarray  # (1,) int64
-    step: np.ndarray  # (1,) int64 the current step
-    done: np.ndarray  # (1,) bool the task is over
-    tick: np.ndarray  # (1,) int64 control ticks so far (the legs run every tick)
-    step_t0_s: np.ndarray  # (1,) when the current step began
-    wait_until_s: np.ndarray  # (1,) reaction time after a step
-    stage: np.ndarray  # (1,) int64 of a grasp: approach, touch, squeeze
-    stage_t0_s: np.ndarray  # (1,)
-    squeeze_m: np.ndarray  # (1,) how far inside the faces the palms aim
-    squeeze_yaw_rad: np.ndarray  # (1,) the squeeze yaw (coordinated)
-    contact_s: np.ndarray  # (1,) how long the grasp has been felt
-    stable_s: np.ndarray  # (1,) how long at the goal (or reading the scale)
-    screw_k: np.ndarray  # (1,) int64 the next screw
-    screws_done: np.ndarray  # (1,) int64
-    screw_left_s: np.ndarray  # (1,) time left on the current screw
-    mode_switches: np.ndarray  # (1,) int64 mode changes seen on the display
-    last_mode: np.ndarray  # (1,) int64 the mode last seen
-    has_t_switch: np.ndarray  # (1,) bool
-    t_switch_s: np.ndarray  # (1,) when coordination was first seen
-    has_slip: np.ndarray  # (1,) bool
-    slip_rel_m: np.ndarray  # (1,) the seen height of the object relative to the palms
-    slip_rate_m_s: np.ndarray  # (1,)
-    extent_y_m: np.ndarray  # (1,) the seen extent of the object along y
-    has_obj_move: np.ndarray  # (1,) bool
+    n_steps: int  # steps in the task plan
+    step: int  # the current step
+    done: bool  # the task is over
+    tick: int  # control ticks so far (the legs run every tick)
+    step_t0_s: float  # when the current step began
+    wait_until_s: float  # reaction time after a step
+    stage: int  # of a grasp: approach, touch, squeeze
+    stage_t0_s: float
+    squeeze_m: float  # how far inside the faces the palms aim
+    squeeze_yaw_rad: float  # the squeeze yaw (coordinated)
+    contact_s: float  # how long the grasp has been felt
+    stable_s: float  # how long at the goal (or reading the scale)
+    screw_k: int  # the next screw
+    screws_done: int
+    screw_left_s: float  # time left on the current screw
+    mode_switches: int  # mode changes seen on the display
+    last_mode: int  # the mode last seen
+    has_t_switch: bool
+    t_switch_s: float  # when coordination was first seen
+    has_slip: bool
+    slip_rel_m: float  # the seen height of the object relative to the palms
+    slip_rate_m_s: float
+    extent_y_m: float  # the seen extent of the object along y
+    has_obj_move: bool
     obj_move: np.ndarray  # (MOVE_SIZE,) the object's move (carrying)
-    has_palm_moves: np.ndarray  # (1,) bool
+    has_palm_moves: bool
     palm_moves: np.ndarray  # (2, MOVE_SIZE) the palms' moves (grasp approach)
-    has_final_goal: np.ndarray  # (1,) bool
+    has_final_goal: bool
     final_goal: np.ndarray  # (3,) the carry's goal
     anchor: np.ndarray  # (3,) where the palms grasp
     via: np.ndarray  # (2, 3) the approach's via points
     correction: np.ndarray  # (2, 3) visual correction of the palms' targets
     vis_err: np.ndarray  # (3, 3) seen error of the palms and the object (AR(1))
-    has_centre: np.ndarray  # (1,) bool
+    has_centre: bool
     centre_xi: np.ndarray  # (5,) coordinated: the driving foot's command
     centre_xi0: np.ndarray  # (5,) ... at the switch
     palms_centre0: np.ndarray  # (3,) the palms' centre at the switch
-    has_nd_anchor: np.ndarray  # (1,) bool
+    has_nd_anchor: bool
     nd_anchor: np.ndarray  # (5,) the other foot's anchor after the switch
-    eye: np.ndarray  # (visual delay + 1, EYE_ROW) ring
-    eye_n: np.ndarray  # (1,) int64 pushes so far
-    proprio: np.ndarray  # (proprioceptive delay + 1, PROPRIO_ROW) ring
-    proprio_n: np.ndarray  # (1,) int64
-    lag: np.ndarray  # (bipedal lag + 1, 3) ring
-    lag_n: np.ndarray  # (1,) int64
-    slip: np.ndarray  # (slip window + 1, 1) ring
-    slip_n: np.ndarray  # (1,) int64
-    screw_rad: np.ndarray  # (4,) the screws' roll angles
     xi_eq: np.ndarray  # (2, 5) the equilibrium command (m, rad), read by the legs
-    leg_noise: np.ndarray  # (plan_every, 2, 2, 5) the legs' normals for this period
     hand: np.ndarray  # (6,) the hands' force (N) and torque (N·m) on the object
+    eye_n: int  # pushes into each delay ring so far
+    proprio_n: int
+    lag_n: int
+    slip_n: int
+
+
+class PlanState(NamedTuple):
+    """The planning layer: its constants and memory (one-element record arrays; compiled
+    code reads ``s.k[0]`` and ``s.m[0]`` by field name) and the arrays whose sizes vary from
+    one participant to another."""
+
+    k: np.recarray  # (1,) PlannerConstants
+    m: np.recarray  # (1,) PlanMemory
+    steps: np.ndarray  # (capacity, 2) int64 the task plan: kind, goal
+    eye: np.ndarray  # (visual delay + 1, EYE_ROW) delay ring
+    proprio: np.ndarray  # (proprioceptive delay + 1, PROPRIO_ROW) delay ring
+    lag: np.ndarray  # (bipedal lag + 1, 3) delay ring
+    slip: np.ndarray  # (slip window + 1, 1) delay ring
+    leg_noise: np.ndarray  # (plan_every, 2, 2, 5) the legs' normals for this period
+
+    @property
+    def memory(self):
+        """The memory record (``numpy.record``: fields by attribute)."""
+        return self.m[0]
 
 
 # ------------------------------------------------------------------ construction
@@ -289,7 +304,8 @@ def planner_constants(pp, trained, plan_every: int) -> PlannerConstants:
         coordinated_gain_per_skill=tu.coordinated_gain_per_skill,
         lead_limit_m=tu.lead_limit_m, correction_gain_per_skill=tu.correction_gain_per_skill,
         correction_max_m=tu.correction_max_m, sideways_m=tu.sideways_m,
-        fitts_target_width_m=tu.fitts_target_width_m, move_time_factor=tu.move_time_factor)
+        fitts_target_width_m=tu.fitts_target_width_m, move_time_factor=tu.move_time_factor,
+        screw_rad=np.radians(np.array(SCREW_ANGLES_DEG, dtype=float)))
 
 
 def new_plan_state(pp, trained, plan_every: int, max_plans: int) -> PlanState:
@@ -300,57 +316,48 @@ def new_plan_state(pp, trained, plan_every: int, max_plans: int) -> PlanState:
     for i, (kind, goal) in enumerate(STEPS):
         steps[i] = KINDS.index(kind), GOALS.index(goal)
     dt = k.dt_s
-
-    def i1(v=0):
-        return np.full(1, v, dtype=np.int64)
-
-    def f1(v=0.0):
-        return np.full(1, float(v))
-
-    def b1():
-        return np.zeros(1, dtype=np.bool_)
-
     z = np.zeros
+    memory = PlanMemory(
+        n_steps=len(STEPS), step=0, done=False, tick=0, step_t0_s=0.0, wait_until_s=0.0,
+        stage=S_APPROACH, stage_t0_s=0.0, squeeze_m=k.grasp_squeeze_start_m,
+        squeeze_yaw_rad=0.0, contact_s=0.0, stable_s=0.0, screw_k=0, screws_done=0,
+        screw_left_s=0.0, mode_switches=0, last_mode=M_INDIVIDUAL, has_t_switch=False,
+        t_switch_s=0.0, has_slip=False, slip_rel_m=0.0, slip_rate_m_s=0.0,
+        extent_y_m=k.half_size_m[1], has_obj_move=False, obj_move=z(MOVE_SIZE),
+        has_palm_moves=False, palm_moves=z((2, MOVE_SIZE)), has_final_goal=False,
+        final_goal=z(3), anchor=z(3), via=z((2, 3)), correction=z((2, 3)), vis_err=z((3, 3)),
+        has_centre=False, centre_xi=z(5), centre_xi0=z(5), palms_centre0=z(3),
+        has_nd_anchor=False, nd_anchor=z(5), xi_eq=z((2, 5)), hand=z(6), eye_n=0,
+        proprio_n=0, lag_n=0, slip_n=0)
     return PlanState(
-        k=k, steps=steps, n_steps=i1(len(STEPS)), step=i1(), done=b1(), tick=i1(),
-        step_t0_s=f1(), wait_until_s=f1(), stage=i1(S_APPROACH), stage_t0_s=f1(),
-        squeeze_m=f1(k.grasp_squeeze_start_m), squeeze_yaw_rad=f1(), contact_s=f1(),
-        stable_s=f1(), screw_k=i1(), screws_done=i1(), screw_left_s=f1(), mode_switches=i1(),
-        last_mode=i1(M_INDIVIDUAL), has_t_switch=b1(), t_switch_s=f1(), has_slip=b1(),
-        slip_rel_m=f1(), slip_rate_m_s=f1(), extent_y_m=f1(k.half_size_m[1]),
-        has_obj_move=b1(), obj_move=z(MOVE_SIZE), has_palm_moves=b1(),
-        palm_moves=z((2, MOVE_SIZE)), has_final_goal=b1(), final_goal=z(3), anchor=z(3),
-        via=z((2, 3)), correction=z((2, 3)), vis_err=z((3, 3)), has_centre=b1(),
-        centre_xi=z(5), centre_xi0=z(5), palms_centre0=z(3), has_nd_anchor=b1(),
-        nd_anchor=z(5), eye=z((_ring_rows(pp.visual_delay_s, dt), EYE_ROW)), eye_n=i1(),
-        proprio=z((_ring_rows(pp.proprio_delay_s, dt), PROPRIO_ROW)), proprio_n=i1(),
-        lag=z((_ring_rows(pp.bipedal_lag_s, dt), 3)), lag_n=i1(),
-        slip=z((_ring_rows(pp.tuning.slip_window_s, dt), 1)), slip_n=i1(),
-        screw_rad=np.radians(np.array(SCREW_ANGLES_DEG, dtype=float)), xi_eq=z((2, 5)),
-        leg_noise=z((plan_every, 2, 2, 5)), hand=z(6))
+        k=as_record(k), m=as_record(memory), steps=steps,
+        eye=z((_ring_rows(pp.visual_delay_s, dt), EYE_ROW)),
+        proprio=z((_ring_rows(pp.proprio_delay_s, dt), PROPRIO_ROW)),
+        lag=z((_ring_rows(pp.bipedal_lag_s, dt), 3)),
+        slip=z((_ring_rows(pp.tuning.slip_window_s, dt), 1)),
+        leg_noise=z((plan_every, 2, 2, 5)))
 
 
 # ------------------------------------------------------------------ small helpers
 
 
-@inline
-def _push(ring, count, values):
-    """A pure delay line: store ``values`` (1-D) in the ring, return the row of the delayed
-    value (the first value until the ring is full). ``count`` (1,) counts the pushes."""
-    n = count[0]
+@jit
+def _push(ring, n, values):
+    """A pure delay line: store ``values`` (1-D) as the ``n``-th push (0-based) into the ring,
+    return the row of the delayed value (the first value until the ring is full). The caller
+    counts the pushes."""
     cap = ring.shape[0]
     copy1(ring[n % cap], values)
-    count[0] = n + 1
     oldest = n - (cap - 1) if n >= cap - 1 else 0
     return oldest % cap
 
 
-@inline
+@jit
 def _norm3(a0, a1, a2):
     return math.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
 
 
-@inline
+@jit
 def _mj_fraction(t0, dur, t):
     """Minimum jerk (Flash & Hogan 1985): s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5 with
     tau = (t - t0) / dur clamped to [0, 1]; a move from x0 to xf is at x0 + (xf - x0) s."""
@@ -358,7 +365,7 @@ def _mj_fraction(t0, dur, t):
     return math.pow(tau, 3.0) * (10 - 15 * tau + 6 * tau * tau)
 
 
-@inline
+@jit
 def _move_at(move, t, out):
     """Where the move ``move`` (a MOVE row) is at time ``t`` (into ``out`` (3,))."""
     if move[MOVE_DURATION] <= 0:
@@ -370,7 +377,7 @@ def _move_at(move, t, out):
         out[r] = move[MOVE_X0 + r] + (move[MOVE_XF + r] - move[MOVE_X0 + r]) * s
 
 
-@inline
+@jit
 def _move_set(move, x0, xf, t0, dur):
     for r in range(3):
         move[MOVE_X0 + r] = x0[r]
@@ -379,12 +386,12 @@ def _move_set(move, x0, xf, t0, dur):
     move[MOVE_DURATION] = dur
 
 
-@inline
+@jit
 def _move_done(move, t):
     return t >= move[MOVE_T0] + move[MOVE_DURATION]
 
 
-@inline
+@jit
 def _move_time(k, distance):
     """A move's duration: ``move_time_factor`` Fitts times (MacKenzie 1992) for a target of
     ``fitts_target_width_m``, MT = a + b log2(A / W + 1)."""
@@ -392,63 +399,68 @@ def _move_time(k, distance):
         abs(distance) / k.fitts_target_width_m + 1.0)) * k.move_time_factor
 
 
-@inline
+@jit
 def _current(s):
     """(kind, goal) of the current step (the last one once done)."""
-    i = min(s.step[0], s.n_steps[0] - 1)
+    st = s.m[0]
+    i = min(st.step, st.n_steps - 1)
     return s.steps[i, 0], s.steps[i, 1]
 
 
-@inline
+@jit
 def _insert_step(s, kind, goal):
     """Insert the step (kind, goal) before the current one, which it becomes."""
+    st = s.m[0]
     steps = s.steps
-    n, at = s.n_steps[0], s.step[0]
+    n, at = st.n_steps, st.step
     if n >= steps.shape[0]:
         raise IndexError("planner: the step list is full")
     for i in range(n, at, -1):
         steps[i, 0], steps[i, 1] = steps[i - 1, 0], steps[i - 1, 1]
     steps[at, 0], steps[at, 1] = kind, goal
-    s.n_steps[0] = n + 1
+    st.n_steps = n + 1
 
 
-@inline
+@jit
 def _advance(s, t):
     """On to the next step, planned afresh from what is seen, after a reaction time."""
-    fill2(s.correction, 0.0)
-    s.step[0] += 1
-    s.step_t0_s[0] = t
-    s.wait_until_s[0] = t + s.k.reaction_time_s
-    s.has_obj_move[0] = False
-    s.has_final_goal[0] = False
-    s.has_palm_moves[0] = False
-    s.stable_s[0] = 0.0
-    s.contact_s[0] = 0.0
-    if s.step[0] >= s.n_steps[0]:
-        s.done[0] = True
+    st = s.m[0]
+    fill2(st.correction, 0.0)
+    st.step += 1
+    st.step_t0_s = t
+    st.wait_until_s = t + s.k[0].reaction_time_s
+    st.has_obj_move = False
+    st.has_final_goal = False
+    st.has_palm_moves = False
+    st.stable_s = 0.0
+    st.contact_s = 0.0
+    if st.step >= st.n_steps:
+        st.done = True
 
 
-@inline
+@jit
 def _gaps(s, palms, obj):
     """Seen gaps between each palm and the object along y (its extent along y from the seen
     orientation: a box turned on the table is wider than its grasp faces)."""
-    ext = s.extent_y_m[0]
+    st = s.m[0]
+    ext = st.extent_y_m
     return palms[0, 1] - (obj[1] + ext), (obj[1] - ext) - palms[1, 1]
 
 
-@inline
+@jit
 def _lost(s, palms, obj):
     """Seen: the object is no longer between the palms (it fell or was left behind)."""
-    k = s.k
+    k = s.k[0]
     gl, gr = _gaps(s, palms, obj)
     return gl > k.lost_gap_m or gr > k.lost_gap_m or \
         obj[2] - (palms[0, 2] + palms[1, 2]) / 2 < -k.lost_drop_m
 
 
-@inline
+@jit
 def _grip_targets(s, centre, out):
     """The palms' targets around ``centre``, ``squeeze_m`` inside the faces."""
-    g = s.k.half_size_m[1] - s.squeeze_m[0]
+    st = s.m[0]
+    g = s.k[0].half_size_m[1] - st.squeeze_m
     for r in range(3):
         out[0, r] = centre[r]
         out[1, r] = centre[r]
@@ -456,18 +468,19 @@ def _grip_targets(s, centre, out):
     out[1, 1] = centre[1] - g
 
 
-@inline
+@jit
 def _hold_targets(s, palms, out):
-    if not s.has_obj_move[0]:
+    st = s.m[0]
+    if not st.has_obj_move:
         copy2(out, palms)
     else:
-        _grip_targets(s, s.obj_move[MOVE_XF:MOVE_XF + 3], out)
+        _grip_targets(s, st.obj_move[MOVE_XF:MOVE_XF + 3], out)
 
 
-@inline
+@jit
 def _goal(s, goal, obj, out):
     """Where the object must go for the step's goal."""
-    k = s.k
+    k = s.k[0]
     if goal == G_FRONT:
         copy1(out, k.front_m)
     elif goal == G_SCALE_ABOVE or goal == G_SCALE or goal == G_FINAL_ABOVE or \
@@ -484,39 +497,44 @@ def _goal(s, goal, obj, out):
         copy1(out, obj)
 
 
-@inline
+@jit
 def _update_slip(s, palms, obj):
     """Seen slip: the object's height relative to the palms, low-passed, over the slip
     window; squeeze harder while it slips, relax slowly while it is stable."""
-    k = s.k
+    st = s.m[0]
+    k = s.k[0]
     rel = obj[2] - (palms[0, 2] + palms[1, 2]) / 2
-    if not s.has_slip[0]:
-        s.slip_rel_m[0] = rel
-        s.has_slip[0] = True
+    if not st.has_slip:
+        st.slip_rel_m = rel
+        st.has_slip = True
     else:
-        s.slip_rel_m[0] = s.slip_rel_m[0] + k.slip_filter_a * (rel - s.slip_rel_m[0])
-    row = _push(s.slip, s.slip_n, s.slip_rel_m)
-    s.slip_rate_m_s[0] = (s.slip_rel_m[0] - s.slip[row, 0]) / k.slip_window_s
+        st.slip_rel_m = st.slip_rel_m + k.slip_filter_a * (rel - st.slip_rel_m)
+    value = np.empty(1)
+    value[0] = st.slip_rel_m
+    row = _push(s.slip, st.slip_n, value)
+    st.slip_n += 1
+    st.slip_rate_m_s = (st.slip_rel_m - s.slip[row, 0]) / k.slip_window_s
     kind = _current(s)[0]
-    holding = (kind == K_CARRY or kind == K_SCREWS) and s.has_obj_move[0]
+    holding = (kind == K_CARRY or kind == K_SCREWS) and st.has_obj_move
     dt = k.dt_s
-    if holding and s.slip_rate_m_s[0] < -k.slip_rate_threshold_m_s:
-        s.squeeze_m[0] = min(s.squeeze_m[0] + k.slip_squeeze_rate_m_s * dt, k.squeeze_max_m)
-        s.squeeze_yaw_rad[0] = min(s.squeeze_yaw_rad[0] + k.slip_yaw_rate_rad_s * dt,
+    if holding and st.slip_rate_m_s < -k.slip_rate_threshold_m_s:
+        st.squeeze_m = min(st.squeeze_m + k.slip_squeeze_rate_m_s * dt, k.squeeze_max_m)
+        st.squeeze_yaw_rad = min(st.squeeze_yaw_rad + k.slip_yaw_rate_rad_s * dt,
                                    k.squeeze_yaw_max_rad)
     elif holding:  # effort economy
-        s.squeeze_m[0] = max(s.squeeze_m[0] - k.relax_squeeze_rate_m_s * dt, k.squeeze_min_m)
-        s.squeeze_yaw_rad[0] = max(s.squeeze_yaw_rad[0] - k.relax_yaw_rate_rad_s * dt, 0.0)
+        st.squeeze_m = max(st.squeeze_m - k.relax_squeeze_rate_m_s * dt, k.squeeze_min_m)
+        st.squeeze_yaw_rad = max(st.squeeze_yaw_rad - k.relax_yaw_rate_rad_s * dt, 0.0)
 
 
 # ------------------------------------------------------------------ the sub-tasks
 
 
-@inline
+@jit
 def _do_grasp(s, t, palms, obj, coordinated, mode, felt_l, felt_r, targets):
     """Approach around the object, touch both faces, then squeeze until the grasp is felt
     (individual mapping: both feet pushed outward) or shown (coordinated)."""
-    k = s.k
+    st = s.m[0]
+    k = s.k[0]
     dt, h1 = k.dt_s, k.half_size_m[1]
     pre = np.empty((2, 3))
     for r in range(3):
@@ -525,86 +543,87 @@ def _do_grasp(s, t, palms, obj, coordinated, mode, felt_l, felt_r, targets):
     pre[0, 1] = obj[1] + (h1 + k.grasp_clearance_m)
     pre[1, 1] = obj[1] - (h1 + k.grasp_clearance_m)
     pre[0, 2] = pre[1, 2] = max(obj[2], k.min_z_m)
-    if not s.has_palm_moves[0]:  # first open sideways in front of the object, then around
+    if not st.has_palm_moves:  # first open sideways in front of the object, then around
         for i in range(2):
-            s.via[i, 0] = min(palms[i, 0], k.grasp_approach_x_max_m)
-            s.via[i, 1] = pre[i, 1]
-            s.via[i, 2] = palms[i, 2]
-            via = s.via[i]
+            st.via[i, 0] = min(palms[i, 0], k.grasp_approach_x_max_m)
+            st.via[i, 1] = pre[i, 1]
+            st.via[i, 2] = palms[i, 2]
+            via = st.via[i]
             d = _norm3(via[0] - palms[i, 0], via[1] - palms[i, 1], via[2] - palms[i, 2]) + \
                 _norm3(pre[i, 0] - via[0], pre[i, 1] - via[1], pre[i, 2] - via[2])
-            _move_set(s.palm_moves[i], palms[i], pre[i], t, _move_time(k, d))
-        s.has_palm_moves[0] = True
-        s.stage[0] = S_APPROACH
-        s.squeeze_m[0] = max(s.squeeze_m[0], k.grasp_squeeze_start_m)
+            _move_set(st.palm_moves[i], palms[i], pre[i], t, _move_time(k, d))
+        st.has_palm_moves = True
+        st.stage = S_APPROACH
+        st.squeeze_m = max(st.squeeze_m, k.grasp_squeeze_start_m)
     if mode == M_RELEASED and k.coordinates_after_grasp:
-        s.squeeze_yaw_rad[0] = min(s.squeeze_yaw_rad[0] + k.released_close_rate_rad_s * dt,
+        st.squeeze_yaw_rad = min(st.squeeze_yaw_rad + k.released_close_rate_rad_s * dt,
                                    k.squeeze_yaw_max_rad)
         copy2(targets, palms)
         return
-    if s.stage[0] == S_APPROACH:
-        if _move_done(s.palm_moves[0], t) and _move_done(s.palm_moves[1], t):
-            s.stage[0], s.stage_t0_s[0] = S_TOUCH, t
-            copy1(s.anchor, obj)
-            s.anchor[2] = max(obj[2] + k.grasp_above_centre_m, k.min_z_m)
+    if st.stage == S_APPROACH:
+        if _move_done(st.palm_moves[0], t) and _move_done(st.palm_moves[1], t):
+            st.stage, st.stage_t0_s = S_TOUCH, t
+            copy1(st.anchor, obj)
+            st.anchor[2] = max(obj[2] + k.grasp_above_centre_m, k.min_z_m)
         for i in range(2):
-            move = s.palm_moves[i]
+            move = st.palm_moves[i]
             dur = move[MOVE_DURATION]
             sp = min(max((t - move[MOVE_T0]) / dur, 0.0), 1.0)
             if sp < 1.0:  # two minimum-jerk halves: x0 -> via -> xf
                 m = _mj_fraction(0.0, 0.5 * dur, (sp % 0.5) * dur)
                 for r in range(3):
-                    a = move[MOVE_X0 + r] if sp < 0.5 else s.via[i, r]
-                    b = s.via[i, r] if sp < 0.5 else move[MOVE_XF + r]
+                    a = move[MOVE_X0 + r] if sp < 0.5 else st.via[i, r]
+                    b = st.via[i, r] if sp < 0.5 else move[MOVE_XF + r]
                     targets[i, r] = a + (b - a) * m
             else:
                 for r in range(3):
                     targets[i, r] = move[MOVE_XF + r]
         return
     gl, gr = _gaps(s, palms, obj)
-    if s.stage[0] == S_TOUCH:
+    if st.stage == S_TOUCH:
         if (gl < k.grasp_touch_gap_m and gr < k.grasp_touch_gap_m) or \
-                t - s.stage_t0_s[0] > k.grasp_touch_timeout_s:
-            s.stage[0], s.stage_t0_s[0] = S_SQUEEZE, t
+                t - st.stage_t0_s > k.grasp_touch_timeout_s:
+            st.stage, st.stage_t0_s = S_SQUEEZE, t
         g = h1 + k.grasp_touch_aim_m
         for r in range(3):
-            targets[0, r] = s.anchor[r]
-            targets[1, r] = s.anchor[r]
-        targets[0, 1] = s.anchor[1] + g
-        targets[1, 1] = s.anchor[1] - g
+            targets[0, r] = st.anchor[r]
+            targets[1, r] = st.anchor[r]
+        targets[0, 1] = st.anchor[1] + g
+        targets[1, 1] = st.anchor[1] - g
         return
-    _grip_targets(s, s.anchor, targets)
+    _grip_targets(s, st.anchor, targets)
     if felt_l > k.grasp_felt_threshold_n and felt_r > k.grasp_felt_threshold_n:
-        s.contact_s[0] = s.contact_s[0] + dt
-    if (s.contact_s[0] > k.grasp_felt_duration_s and not k.coordinates_after_grasp) or \
+        st.contact_s = st.contact_s + dt
+    if (st.contact_s > k.grasp_felt_duration_s and not k.coordinates_after_grasp) or \
             coordinated:
         _advance(s, t)
-    elif t - s.stage_t0_s[0] > k.grasp_squeeze_wait_s:
-        s.squeeze_m[0] = min(s.squeeze_m[0] + k.grasp_squeeze_rate_m_s * dt, k.squeeze_max_m)
+    elif t - st.stage_t0_s > k.grasp_squeeze_wait_s:
+        st.squeeze_m = min(st.squeeze_m + k.grasp_squeeze_rate_m_s * dt, k.squeeze_max_m)
 
 
-@inline
+@jit
 def _do_carry(s, t, palms, obj, goal_code, targets):
     """Carry the object to the step's goal: from a support, lift first, then move across (how
     people carry); done after settling at the goal."""
-    k = s.k
+    st = s.m[0]
+    k = s.k[0]
     goal = np.empty(3)
     _goal(s, goal_code, obj, goal)
     if _lost(s, palms, obj):
         _insert_step(s, K_GRASP, G_HERE)
-        s.step_t0_s[0] = t
-        s.has_palm_moves[0] = False
-        s.has_obj_move[0] = False
-        fill2(s.correction, 0.0)
+        st.step_t0_s = t
+        st.has_palm_moves = False
+        st.has_obj_move = False
+        fill2(st.correction, 0.0)
         copy2(targets, palms)
         return
     far = math.sqrt((goal[0] - obj[0]) ** 2 + (goal[1] - obj[1]) ** 2) > k.carry_far_m
-    move = s.obj_move
-    fg = s.final_goal
-    if not s.has_obj_move[0] or not s.has_final_goal[0] or \
+    move = st.obj_move
+    fg = st.final_goal
+    if not st.has_obj_move or not st.has_final_goal or \
             _norm3(fg[0] - goal[0], fg[1] - goal[1], fg[2] - goal[2]) > 1e-6:
         copy1(fg, goal)
-        s.has_final_goal[0] = True
+        st.has_final_goal = True
         first = np.empty(3)
         if far and obj[2] < goal[2] + k.carry_support_margin_m:
             first[0], first[1], first[2] = obj[0] + 0.0, obj[1] + 0.0, obj[2] + k.carry_lift_m
@@ -612,7 +631,7 @@ def _do_carry(s, t, palms, obj, goal_code, targets):
             copy1(first, goal)
         d = _norm3(first[0] - obj[0], first[1] - obj[1], first[2] - obj[2])
         _move_set(move, obj, first, t, _move_time(k, d) + k.move_extra_s)
-        s.has_obj_move[0] = True
+        st.has_obj_move = True
     elif _move_done(move, t) and _norm3(move[3] - goal[0], move[4] - goal[1],
                                         move[5] - goal[2]) > 1e-6 and \
             _norm3(obj[0] - move[3], obj[1] - move[4], obj[2] - move[5]) < \
@@ -627,67 +646,69 @@ def _do_carry(s, t, palms, obj, goal_code, targets):
                                       move[5] - goal[2]) < 1e-6 and \
             _norm3(obj[0] - goal[0], obj[1] - goal[1], obj[2] - goal[2]) < \
             k.carry_arrival_tolerance_m:
-        s.stable_s[0] += k.dt_s
-        if s.stable_s[0] > k.carry_settle_s:
+        st.stable_s += k.dt_s
+        if st.stable_s > k.carry_settle_s:
             _advance(s, t)
             _move_set(move, goal, goal, t, 0.0)
-            s.has_obj_move[0] = True
+            st.has_obj_move = True
     _grip_targets(s, target, targets)
 
 
-@inline
+@jit
 def _do_screws(s, rng, t, palms, obj, quat, targets):
     """Hold the object in front; roll it to each screw's angle, then the hands work the screw
     (an alternating key torque about the screw axis and a push in). Returns the roll rate
     (rad/s) the feet command."""
-    k = s.k
+    st = s.m[0]
+    k = s.k[0]
     front = k.front_m
-    if not s.has_obj_move[0]:
-        _move_set(s.obj_move, front, front, t, 0.0)
-        s.has_obj_move[0] = True
+    if not st.has_obj_move:
+        _move_set(st.obj_move, front, front, t, 0.0)
+        st.has_obj_move = True
     _grip_targets(s, front, targets)
     if _lost(s, palms, obj):
         _insert_step(s, K_CARRY, G_FRONT)
         _insert_step(s, K_GRASP, G_HERE)
-        s.has_palm_moves[0] = False
-        s.has_obj_move[0] = False
+        st.has_palm_moves = False
+        st.has_obj_move = False
         copy2(targets, palms)
         return 0.0
     w, x, y, z = quat[0], quat[1], quat[2], quat[3]
     angle = math.atan2(2 * (x * z + w * y), 1 - 2 * (x * x + y * y))
-    want = s.screw_rad[s.screw_k[0]]
+    want = k.screw_rad[st.screw_k]
     err = want - angle
-    if abs(err) > k.screw_angle_tolerance_rad and s.screw_left_s[0] <= 0:
+    if abs(err) > k.screw_angle_tolerance_rad and st.screw_left_s <= 0:
         lim = k.screw_roll_rate_max_rad_s
         return min(max(k.screw_roll_gain_per_s * err, -lim), lim)  # rotate with roll
-    if s.screw_left_s[0] <= 0:
-        s.screw_left_s[0] = rng.uniform(k.screw_time_min_s, k.screw_time_max_s)
+    if st.screw_left_s <= 0:
+        st.screw_left_s = rng.uniform(k.screw_time_min_s, k.screw_time_max_s)
         # anticipatory grip before a self-generated load (Flanagan & Wing 1993)
-        s.squeeze_m[0] = min(s.squeeze_m[0] + k.screw_anticipation_squeeze_m, k.squeeze_max_m)
-        s.squeeze_yaw_rad[0] = min(s.squeeze_yaw_rad[0] + k.screw_anticipation_yaw_rad,
+        st.squeeze_m = min(st.squeeze_m + k.screw_anticipation_squeeze_m, k.squeeze_max_m)
+        st.squeeze_yaw_rad = min(st.squeeze_yaw_rad + k.screw_anticipation_yaw_rad,
                                    k.squeeze_yaw_max_rad)
     ax0, ax2 = math.sin(angle - want), math.cos(angle - want)
     phase = 2 * math.pi * k.screw_key_frequency_hz * t
     torque = k.screw_torque_nm * 0.5 * (1 + math.sin(phase))
-    hand = s.hand
+    hand = st.hand
     hand[3], hand[4], hand[5] = torque * ax0, torque * 0.0, torque * ax2
     push = -k.screw_push_n
     hand[0], hand[1], hand[2] = push * ax0, push * 0.0, push * ax2
-    s.screw_left_s[0] -= k.dt_s
-    if s.screw_left_s[0] <= 0:
-        s.screws_done[0] += 1
-        s.screw_k[0] += 1
-        s.screw_left_s[0] = 0.0
-        if s.screw_k[0] >= s.screw_rad.shape[0]:
+    st.screw_left_s -= k.dt_s
+    if st.screw_left_s <= 0:
+        st.screws_done += 1
+        st.screw_k += 1
+        st.screw_left_s = 0.0
+        if st.screw_k >= k.screw_rad.shape[0]:
             _advance(s, t)
     return 0.0
 
 
-@inline
+@jit
 def _do_release(s, t, palms, obj, mode, targets):
     """Open the grasp: coordinated, by opening with yaw (returns True); individual, by moving
     both palms outward, further while they do not come off."""
-    k = s.k
+    st = s.m[0]
+    k = s.k[0]
     gl, gr = _gaps(s, palms, obj)
     if (mode == M_COORDINATED or mode == M_RELEASED) and k.coordinates_after_grasp:
         _hold_targets(s, palms, targets)
@@ -696,7 +717,7 @@ def _do_release(s, t, palms, obj, mode, targets):
         copy2(targets, palms)
         return False
     wide = k.half_size_m[1] + min(k.release_open_m + k.release_open_rate_m_s * max(
-        t - s.step_t0_s[0] - k.release_open_delay_s, 0.0), k.release_open_max_m)
+        t - st.step_t0_s - k.release_open_delay_s, 0.0), k.release_open_max_m)
     for i in range(2):
         targets[i, 0] = obj[0] + 0.0
         targets[i, 2] = palms[i, 2]
@@ -710,7 +731,7 @@ def _do_release(s, t, palms, obj, mode, targets):
 # ------------------------------------------------------------------ the feet
 
 
-@inline
+@jit
 def _roll_for(k, rate):
     """The roll that commands the self-rotation rate ``rate`` through the learned map."""
     if rate == 0.0:
@@ -718,7 +739,7 @@ def _roll_for(k, rate):
     return math.copysign(k.roll_deadzone_rad + abs(rate) / k.map_omega_per_roll, rate)
 
 
-@inline
+@jit
 def _feet_for_attractors(k, targets, xi):
     """The feet's poses whose eq. 8 attractors are ``targets`` (2, 3), by the learned map."""
     xo = k.attractor_offset_m
@@ -730,27 +751,28 @@ def _feet_for_attractors(k, targets, xi):
         xi[i, 4] = 0.0
 
 
-@inline
+@jit
 def _sign(v):
     return 1.0 if v > 0 else (-1.0 if v < 0 else 0.0)
 
 
-@inline
+@jit
 def _coordinated_feet(s, t, palms, obj, roll_rate, open_grasp, pro):
     """Coordinated: the mapping foot j drives the palms' centre (visual correction of the
     object, not pushing on while the robots lag the foot), squeezes with yaw and rolls; the
     other foot keeps moving with it for a while after the switch (§5.1)."""
-    k = s.k
-    xi = s.xi_eq
+    st = s.m[0]
+    k = s.k[0]
+    xi = st.xi_eq
     j = k.mapping_foot
-    cx = s.centre_xi
-    if not s.has_centre[0]:
+    cx = st.centre_xi
+    if not st.has_centre:
         for r in range(5):
             cx[r] = s.proprio[pro, 5 * j + r] if r < 3 else 0.0
-        copy1(s.centre_xi0, cx)
+        copy1(st.centre_xi0, cx)
         for r in range(3):
-            s.palms_centre0[r] = (palms[0, r] + palms[1, r]) / 2
-        s.has_centre[0] = True
+            st.palms_centre0[r] = (palms[0, r] + palms[1, r]) / 2
+        st.has_centre = True
     centre = np.empty(3)
     for r in range(3):
         centre[r] = (palms[0, r] + palms[1, r]) / 2
@@ -761,8 +783,8 @@ def _coordinated_feet(s, t, palms, obj, roll_rate, open_grasp, pro):
         err[2] = max(obj[2], k.min_z_m) - centre[2]
     else:
         goal = np.empty(3)
-        if s.has_obj_move[0]:
-            _move_at(s.obj_move, t, goal)
+        if st.has_obj_move:
+            _move_at(st.obj_move, t, goal)
         else:
             copy1(goal, obj)
         for r in range(3):
@@ -770,7 +792,7 @@ def _coordinated_feet(s, t, palms, obj, roll_rate, open_grasp, pro):
     gain = (1.0 + k.coordinated_gain_per_skill * k.skill) * k.dt_s
     step = np.empty(3)
     led = np.empty(3)  # how far the foot has led the palms since the grasp
-    c0, p0 = s.centre_xi0, s.palms_centre0
+    c0, p0 = st.centre_xi0, st.palms_centre0
     led[0] = (cx[1] - c0[1]) * k.cmap_x_per_foot_y - (centre[0] - p0[0])
     led[1] = (cx[0] - c0[0]) * k.cmap_y_per_foot_x - (centre[1] - p0[1])
     led[2] = (cx[2] - c0[2]) * k.cmap_z_per_pitch - (centre[2] - p0[2])
@@ -791,28 +813,29 @@ def _coordinated_feet(s, t, palms, obj, roll_rate, open_grasp, pro):
         xi[j, 4] = -sign * (k.yaw_deadzone_rad + k.squeeze_speed_max_m_s /
                             k.cmap_squeeze_per_yaw)
     else:
-        sq = s.squeeze_yaw_rad[0]
+        sq = st.squeeze_yaw_rad
         xi[j, 4] = sign * (k.yaw_deadzone_rad + sq) if sq > 0 else 0.0
     xi[j, 3] = _roll_for(k, roll_rate)
     o = 1 - j
-    if not s.has_nd_anchor[0]:
-        copy1(s.nd_anchor, cx)
-        s.has_nd_anchor[0] = True
-    t_sw = s.t_switch_s[0] if (s.has_t_switch[0] and s.t_switch_s[0] != 0.0) else t
+    if not st.has_nd_anchor:
+        copy1(st.nd_anchor, cx)
+        st.has_nd_anchor = True
+    t_sw = st.t_switch_s if (st.has_t_switch and st.t_switch_s != 0.0) else t
     w = math.exp(-(t - t_sw) / max(k.persistence_s, 1e-3))
     for r in range(3):
-        xi[o, r] = w * (cx[r] - s.nd_anchor[r])
+        xi[o, r] = w * (cx[r] - st.nd_anchor[r])
 
 
-@inline
+@jit
 def _equilibrium(s, t, targets, palms, obj, coordinated, mode, roll_rate, open_grasp, pro):
-    """The feet's neural equilibrium poses into ``s.xi_eq``."""
+    """The feet's neural equilibrium poses into ``st.xi_eq``."""
+    st = s.m[0]
     if coordinated:
         _coordinated_feet(s, t, palms, obj, roll_rate, open_grasp, pro)
         return
-    k = s.k
-    xi = s.xi_eq
-    s.has_centre[0] = False
+    k = s.k[0]
+    xi = st.xi_eq
+    st.has_centre = False
     if mode == M_FETCHING:
         _feet_for_attractors(k, palms, xi)
         return
@@ -820,18 +843,18 @@ def _equilibrium(s, t, targets, palms, obj, coordinated, mode, roll_rate, open_g
     for i in range(2):
         for r in range(3):
             err[i, r] = targets[i, r] - palms[i, r]
-    if s.has_obj_move[0]:
+    if st.has_obj_move:
         # holding: correct where the object is (common mode) and the palms' difference;
         # along the grasp axis the palms press into the object on purpose
         at = np.empty(3)
-        _move_at(s.obj_move, t, at)
+        _move_at(st.obj_move, t, at)
         for r in range(3):
             mean = (err[0, r] + err[1, r]) / 2
             for i in range(2):
                 err[i, r] = (err[i, r] - mean) + (at[r] - obj[r])
         for i in range(2):
             err[i, 1] = at[1] - obj[1]
-    elif _current(s)[0] == K_GRASP and s.stage[0] != S_APPROACH:
+    elif _current(s)[0] == K_GRASP and st.stage != S_APPROACH:
         for i in range(2):
             err[i, 1] = 0.0  # touching / squeezing: pressing along y is intended
     gain = k.correction_gain_per_skill * k.skill * k.dt_s
@@ -839,13 +862,14 @@ def _equilibrium(s, t, targets, palms, obj, coordinated, mode, roll_rate, open_g
     lim = k.correction_max_m
     for i in range(2):
         for r in range(3):
-            cr = s.correction[i, r] + gain * err[i, r]
+            cr = st.correction[i, r] + gain * err[i, r]
             cr = min(max(cr, -lim), lim)
-            s.correction[i, r] = cr
+            st.correction[i, r] = cr
             goal[i, r] = targets[i, r] + cr
     dom = k.dominant_leg
     nd = 1 - dom
-    row = _push(s.lag, s.lag_n, goal[nd])
+    row = _push(s.lag, st.lag_n, goal[nd])
+    st.lag_n += 1
     if abs(goal[dom, 1] - palms[dom, 1]) > k.sideways_m:  # moving sideways: the other lags
         copy1(goal[nd], s.lag[row])
     _feet_for_attractors(k, goal, xi)
@@ -859,14 +883,16 @@ def _equilibrium(s, t, targets, palms, obj, coordinated, mode, roll_rate, open_g
 @jit
 def plan(s: PlanState, percept: np.ndarray, rng: np.random.Generator,
          leg_rng: np.random.Generator) -> None:
-    """One planning update on the percept buffer ``percept``: updates ``s.xi_eq``,
-    ``s.hand`` and ``s.leg_noise``; draws from ``rng`` (vision, screws) and ``leg_rng``
+    """One planning update on the percept buffer ``percept``: updates ``st.xi_eq``,
+    ``st.hand`` and ``s.leg_noise``; draws from ``rng`` (vision, screws) and ``leg_rng``
     (the legs' noise for the period)."""
-    k = s.k
+    st = s.m[0]
+    k = s.k[0]
     t = percept[P_T]
     dt = k.dt_s
     # felt pose and rendered torque reach planning late
-    pro = _push(s.proprio, s.proprio_n, percept[P_XI:P_T])
+    pro = _push(s.proprio, st.proprio_n, percept[P_XI:P_T])
+    st.proprio_n += 1
     ln = s.leg_noise
     for a in range(ln.shape[0]):
         for b in range(2):
@@ -877,43 +903,44 @@ def plan(s: PlanState, percept: np.ndarray, rng: np.random.Generator,
     eye_in = np.empty(EYE_ROW)
     copy1(eye_in[:EYE_ROW - 1], percept[P_PALMS:P_XI])
     eye_in[EYE_ROW - 1] = percept[P_MODE]
-    seen = s.eye[_push(s.eye, s.eye_n, eye_in)]
+    seen = s.eye[_push(s.eye, st.eye_n, eye_in)]
+    st.eye_n += 1
     va, vc = k.vision_ar_a, k.vision_ar_c
     for a in range(3):
         for b in range(3):
-            s.vis_err[a, b] = va * s.vis_err[a, b] + vc * rng.standard_normal()
+            st.vis_err[a, b] = va * st.vis_err[a, b] + vc * rng.standard_normal()
     palms = np.empty((2, 3))
     obj = np.empty(3)
     for r in range(3):
-        palms[0, r] = seen[r] + s.vis_err[0, r]
-        palms[1, r] = seen[3 + r] + s.vis_err[1, r]
-        obj[r] = seen[6 + r] + s.vis_err[2, r]
+        palms[0, r] = seen[r] + st.vis_err[0, r]
+        palms[1, r] = seen[3 + r] + st.vis_err[1, r]
+        obj[r] = seen[6 + r] + st.vis_err[2, r]
     quat = np.empty(4)
     copy1(quat, seen[9:13])
     scale = seen[13]
     mode = int(seen[14])
     w, x, y, z = quat[0], quat[1], quat[2], quat[3]
     h = k.half_size_m
-    s.extent_y_m[0] = (abs(2 * (x * y + w * z)) * h[0] + abs(1 - 2 * (x * x + z * z)) *
+    st.extent_y_m = (abs(2 * (x * y + w * z)) * h[0] + abs(1 - 2 * (x * x + z * z)) *
                        h[1] + abs(2 * (y * z - w * x)) * h[2])
-    if mode != s.last_mode[0]:
-        s.mode_switches[0] += 1
-        if mode == M_COORDINATED and s.last_mode[0] == M_INDIVIDUAL:
-            s.t_switch_s[0], s.has_t_switch[0] = t, True
-            s.has_nd_anchor[0] = False
-        s.last_mode[0] = mode
+    if mode != st.last_mode:
+        st.mode_switches += 1
+        if mode == M_COORDINATED and st.last_mode == M_INDIVIDUAL:
+            st.t_switch_s, st.has_t_switch = t, True
+            st.has_nd_anchor = False
+        st.last_mode = mode
     coordinated = (mode == M_COORDINATED or mode == M_RELEASED) and k.coordinates_after_grasp
     _update_slip(s, palms, obj)
     if mode == M_RELEASED and _current(s)[0] != K_RELEASE:
         # the display shows the grasp lost while I meant to hold it: close with yaw
-        s.squeeze_yaw_rad[0] = min(s.squeeze_yaw_rad[0] + k.released_alarm_rate_rad_s * dt,
+        st.squeeze_yaw_rad = min(st.squeeze_yaw_rad + k.released_alarm_rate_rad_s * dt,
                                    k.squeeze_yaw_max_rad)
     kind, goal = _current(s)
-    fill1(s.hand, 0.0)
+    fill1(st.hand, 0.0)
     roll_rate = 0.0
     open_grasp = False
     targets = np.empty((2, 3))
-    if s.done[0] or t < s.wait_until_s[0]:
+    if st.done or t < st.wait_until_s:
         _hold_targets(s, palms, targets)
     elif kind == K_GRASP:
         felt_l = -s.proprio[pro, FELT_TAU_LEFT_X]  # outward push on each foot
@@ -927,8 +954,8 @@ def plan(s: PlanState, percept: np.ndarray, rng: np.random.Generator,
         open_grasp = _do_release(s, t, palms, obj, mode, targets)
     elif kind == K_WEIGH:
         _hold_targets(s, palms, targets)
-        s.stable_s[0] = s.stable_s[0] + dt if abs(scale - 0.0) > k.weigh_reading_kg else 0.0
-        if s.stable_s[0] > k.weigh_stable_s:
+        st.stable_s = st.stable_s + dt if abs(scale - 0.0) > k.weigh_reading_kg else 0.0
+        if st.stable_s > k.weigh_stable_s:
             _advance(s, t)
     else:  # rest
         far = 0.0

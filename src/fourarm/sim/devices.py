@@ -18,7 +18,7 @@ import mujoco
 import numpy as np
 
 from fourarm.control.spatial import copy2
-from fourarm.jit import inline
+from fourarm.jit import jit
 from fourarm.sim import native
 from fourarm.strategies.state import Sensed
 
@@ -84,7 +84,7 @@ class TwinArrays(NamedTuple):
     t0_s: np.ndarray  # (1,) mjData.time at the end of the F/T calibration (trial time 0)
 
 
-@inline
+@jit
 def palm_jacobian(tw: TwinArrays, i: int) -> None:
     """``tw.jacobian[i]`` of the serial hinge chain from the joint axes and anchors of the same
     forward pass as the site pose: J_p = a x (p - anchor), J_r = a (what mj_jacSite computes,
@@ -105,7 +105,7 @@ def palm_jacobian(tw: TwinArrays, i: int) -> None:
         J[3, c], J[4, c], J[5, c] = ax, ay, az
 
 
-@inline
+@jit
 def read_arm(tw: TwinArrays, i: int, ft_noise: np.ndarray, x: Sensed,
              joints_rad: np.ndarray) -> None:
     """Arm ``i``'s port read: palm pose and twist (world frame), the processed F/T sample
@@ -151,7 +151,7 @@ def read_arm(tw: TwinArrays, i: int, ft_noise: np.ndarray, x: Sensed,
                         + site_xmat[fs, 3 * r + 2] * filt[2])
 
 
-@inline
+@jit
 def command_arm(tw: TwinArrays, i: int, force_n: np.ndarray, torque_nm: np.ndarray,
                 joints_rad: np.ndarray) -> None:
     """Arm ``i``'s port write: tau = J^T W (§2.1) plus a null-space posture term, clipped to
@@ -186,7 +186,7 @@ def command_arm(tw: TwinArrays, i: int, force_n: np.ndarray, torque_nm: np.ndarr
         ctrl[act[i, c]] = min(max(tau, -lim), lim)
 
 
-@inline
+@jit
 def read_platforms(tw: TwinArrays, x: Sensed) -> None:
     """Both platforms' port read: xi and xi_dot (x, y, pitch, roll, yaw; m, rad)."""
     qpos, qvel, qadr, dadr = tw.qpos, tw.qvel, tw.platform_qadr, tw.platform_dadr
@@ -197,7 +197,7 @@ def read_platforms(tw: TwinArrays, x: Sensed) -> None:
             xi_dot[i, r] = qvel[dadr[i, r]]
 
 
-@inline
+@jit
 def command_platform(tw: TwinArrays, i: int, xi: np.ndarray, tau_nm: np.ndarray) -> None:
     """Platform ``i``'s port write: tau_M,c plus the firmware's virtual walls near the joint
     limits (``xi`` (5,) the pose they act on), clipped to the motors' effort limits."""
@@ -213,7 +213,7 @@ def command_platform(tw: TwinArrays, i: int, xi: np.ndarray, tau_nm: np.ndarray)
         ctrl[motor[i, r]] = min(max(tau_nm[r] + wall, -lim), lim)
 
 
-@inline
+@jit
 def apply_feet(tw: TwinArrays, foot: np.ndarray) -> None:
     """The operator's forces (x, y: N) and torques (pitch, roll, yaw: N·m) on the platform
     joints (2, 5); a non-finite value counts as 0 (and is written back as 0)."""
@@ -225,7 +225,7 @@ def apply_feet(tw: TwinArrays, foot: np.ndarray) -> None:
             ctrl[actuator[i, r]] = foot[i, r]
 
 
-@inline
+@jit
 def apply_object_wrench(tw: TwinArrays, wrench: np.ndarray) -> None:
     """The hands' force (N) and torque (N·m) on the object, world frame, at its centre of
     mass; a non-finite value counts as 0."""
@@ -236,7 +236,7 @@ def apply_object_wrench(tw: TwinArrays, wrench: np.ndarray) -> None:
             xfrc[obj, r] = wrench[r] if math.isfinite(wrench[r]) else 0.0
 
 
-@inline
+@jit
 def step_physics(tw: TwinArrays) -> None:
     """One control period: ``substeps`` mj_step calls with the controls held, then the scale's
     display filter. With ``lazy_sensors`` the sensors (the F/T sensors' extra
@@ -258,7 +258,7 @@ def step_physics(tw: TwinArrays) -> None:
     display[0] += tw.scale_alpha * (raw - display[0])
 
 
-@inline
+@jit
 def trial_time_s(tw: TwinArrays) -> float:
     """Trial time (s): zero once the F/T bias calibration is done."""
     return tw.clock_s[0] - tw.t0_s[0]

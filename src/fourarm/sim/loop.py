@@ -23,7 +23,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from fourarm.jit import inline, jit, specialized
+from fourarm.jit import jit, specialized
 from fourarm.params.geometry import rest_palm_positions
 from fourarm.params.model import Params
 from fourarm.percept import (
@@ -85,7 +85,7 @@ class LoopState(NamedTuple):
     ft_noise: np.ndarray  # (2, 3) this tick's F/T noise (standard normals)
 
 
-@inline
+@jit
 def draw_ft_noise(ls: LoopState, rng: np.random.Generator) -> None:
     """This tick's F/T noise: six standard normals from the twin's stream (only where the
     sensor model has noise)."""
@@ -96,7 +96,7 @@ def draw_ft_noise(ls: LoopState, rng: np.random.Generator) -> None:
                 noise[i, r] = rng.standard_normal()
 
 
-@inline
+@jit
 def write_percept(ls: LoopState) -> None:
     """What the operator perceives now: palms and object (seen), the scale display, the
     platforms (felt) and their motors' torque on the feet, the time and the mode display."""
@@ -139,7 +139,7 @@ def control_half(ls: LoopState) -> None:
     write_percept(ls)
 
 
-@inline
+@jit
 def write_log_row(ls: LoopState) -> None:
     """One row of the trial log at the indices of :mod:`fourarm.sim.log_schema`."""
     n = ls.log_n[0]

@@ -17,7 +17,7 @@ import mujoco
 import numpy as np
 from numba import config, types
 
-from fourarm.jit import ensure_fresh_caches, inline
+from fourarm.jit import ensure_fresh_caches, jit
 
 PYTHON_MODE = bool(config.DISABLE_JIT)
 _loaded: bool | None = None
@@ -71,12 +71,12 @@ else:
     _mj_step = types.ExternalFunction("mj_step", types.void(types.intp, types.intp))
     _mju_mat2quat = types.ExternalFunction("mju_mat2Quat", types.void(types.intp, types.intp))
 
-    @inline
+    @jit
     def mj_step(model_ptr: int, data_ptr: int) -> None:
         """One physics step (``mujoco.mj_step``) of the model and data at these addresses."""
         _mj_step(model_ptr, data_ptr)
 
-    @inline
+    @jit
     def mat_to_quat(quat_out: np.ndarray, xmat: np.ndarray, row: int) -> None:
         """``quat_out`` (4,) wxyz of the rotation matrix ``xmat[row]`` (9,), as
         ``mujoco.mju_mat2Quat``."""

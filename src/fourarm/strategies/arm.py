@@ -7,11 +7,11 @@ import numpy as np
 
 from fourarm.control import laws
 from fourarm.control.spatial import copy1, copy2, fill1, fill2
-from fourarm.jit import inline
+from fourarm.jit import jit
 from fourarm.strategies.state import Sensed, StrategyConstants, StrategyState, TickOutput
 
 
-@inline
+@jit
 def arm_command(k: StrategyConstants, s: StrategyState, x: Sensed, i: int,
                 v_desired: np.ndarray, omega_h_world: np.ndarray, speed_limit_m_s: float,
                 dt_s: float, out: TickOutput) -> None:
@@ -37,7 +37,7 @@ def arm_command(k: StrategyConstants, s: StrategyState, x: Sensed, i: int,
     copy1(w_out[i], omega_d)
 
 
-@inline
+@jit
 def hold(k: StrategyConstants, x: Sensed, out: TickOutput) -> None:
     """The safe command on a bad sample: no desired motion, no reflected torque, only damping
     on whatever feedback is finite (arms: -d2 v, -D_o omega; platforms: -D_M xi_dot, within

@@ -13,7 +13,7 @@ import numpy as np
 
 from fourarm.control import laws
 from fourarm.control.spatial import copy1, fill1
-from fourarm.jit import inline
+from fourarm.jit import jit
 from fourarm.strategies import haptics
 from fourarm.strategies.individual import map_pose, palms_separated
 from fourarm.strategies.state import (
@@ -27,7 +27,7 @@ from fourarm.strategies.state import (
 )
 
 
-@inline
+@jit
 def center_command(k: StrategyConstants, xi_j: np.ndarray, distance_latched_m: np.ndarray,
                    center_out: np.ndarray) -> tuple[float, float]:
     """Eq. 21 from foot j: writes x_d^C (3,) without the latched offset and returns
@@ -45,7 +45,7 @@ def center_command(k: StrategyConstants, xi_j: np.ndarray, distance_latched_m: n
     return min(max(squeeze, -sl), sl), min(max(omega, -ol), ol)
 
 
-@inline
+@jit
 def latch(k: StrategyConstants, s: StrategyState, x: Sensed, distance_m: np.ndarray) -> None:
     """At the grasp (Figure 4): latch x_0^D = P x^D (eq. 19; P zeroes x and z, lab code) and,
     with ``latch_center_offset`` (reading 8), the offset that keeps the palms' centre where it
@@ -64,7 +64,7 @@ def latch(k: StrategyConstants, s: StrategyState, x: Sensed, distance_m: np.ndar
         fill1(offset, 0.0)
 
 
-@inline
+@jit
 def coordinated(k: StrategyConstants, s: StrategyState, x: Sensed, grasped: bool,
                 distance_m: np.ndarray, v_d: np.ndarray, w_h: np.ndarray,
                 out: TickOutput) -> float:

@@ -9,18 +9,18 @@ from __future__ import annotations
 
 import numpy as np
 
-from fourarm.jit import inline
+from fourarm.jit import jit
 from fourarm.strategies.state import StrategyState
 
 
-@inline
+@jit
 def normal_force(palm_force_n: np.ndarray, palm_normal: np.ndarray) -> float:
     """-F_R,m . z_o of one arm (N): positive when the palm presses along its normal."""
     return -(palm_force_n[0] * palm_normal[0] + palm_force_n[1] * palm_normal[1]
              + palm_force_n[2] * palm_normal[2])
 
 
-@inline
+@jit
 def push_window(s: StrategyState, force_normal_n: np.ndarray, mean_out: np.ndarray) -> None:
     """Push one (2,) sample into the ring ``s.window_n``; ``mean_out`` (2,) gets mu_F, 0 for
     both arms until n samples have been seen."""
@@ -41,7 +41,7 @@ def push_window(s: StrategyState, force_normal_n: np.ndarray, mean_out: np.ndarr
             mean_out[i] = 0.0
 
 
-@inline
+@jit
 def is_grasped(mean_n: np.ndarray, threshold_n: float) -> bool:
     """Eq. 12: both means >= epsilon_F."""
     return mean_n[0] >= threshold_n and mean_n[1] >= threshold_n

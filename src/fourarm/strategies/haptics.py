@@ -7,11 +7,11 @@ import numpy as np
 
 from fourarm.control import laws
 from fourarm.control.spatial import copy1
-from fourarm.jit import inline
+from fourarm.jit import jit
 from fourarm.strategies.state import Sensed, StrategyConstants, TickOutput
 
 
-@inline
+@jit
 def _force_map(upsilon: np.ndarray, force_n: np.ndarray, target_n: float,
                direction: np.ndarray, tau_out: np.ndarray) -> None:
     """tau_out (5,) = Upsilon_F (F_m + F_d n) (the sum in column order)."""
@@ -22,21 +22,21 @@ def _force_map(upsilon: np.ndarray, force_n: np.ndarray, target_n: float,
         tau_out[r] = acc
 
 
-@inline
+@jit
 def reflect_individual(k: StrategyConstants, force_n: np.ndarray, target_n: float,
                        palm_normal: np.ndarray, tau_out: np.ndarray) -> None:
     """Eq. 9 (U, target 0) and eq. 13 (U+F): Upsilon_F^U (F_R,m + F_d z_o) on one foot."""
     _force_map(k.force_map_individual, force_n, target_n, palm_normal, tau_out)
 
 
-@inline
+@jit
 def reflect_coordinated(k: StrategyConstants, force_n: np.ndarray, target_n: float,
                         grasp_axis: np.ndarray, tau_out: np.ndarray) -> None:
     """Eq. 25 (C, target 0) and eq. 22 (C+F): Upsilon_F^C (F_R,m^j + F_d^j n^j) on foot j."""
     _force_map(k.force_map_coordinated, force_n, target_n, grasp_axis, tau_out)
 
 
-@inline
+@jit
 def fetch_cue(k: StrategyConstants, palm_m: np.ndarray, attractor_m: np.ndarray,
               tau_out: np.ndarray) -> None:
     """Eq. 23: Omega_F^C (x^i - x_d^i), bounded by the fetch cue limit: pulls the foot towards
@@ -49,7 +49,7 @@ def fetch_cue(k: StrategyConstants, palm_m: np.ndarray, attractor_m: np.ndarray,
         tau_out[r] = min(max(cue, -lim), lim)
 
 
-@inline
+@jit
 def platform_command(k: StrategyConstants, x: Sensed, out: TickOutput) -> None:
     """tau_d clipped to the haptic limits, then eq. 6, tau_M,c = tau_d - K_M xi - D_M xi_dot,
     clipped to the motors' effort limits, for both platforms."""

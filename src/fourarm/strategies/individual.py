@@ -9,12 +9,12 @@ import numpy as np
 
 from fourarm.control import laws
 from fourarm.control.spatial import copy1, deadzone, fill1
-from fourarm.jit import inline
+from fourarm.jit import jit
 from fourarm.strategies import haptics
 from fourarm.strategies.state import RIGHT, Sensed, StrategyConstants, StrategyState, TickOutput
 
 
-@inline
+@jit
 def map_pose(upsilon: np.ndarray, xi: np.ndarray, roll_deadzone_rad: float,
              yaw_deadzone_rad: float, row: int) -> float:
     """Row ``row`` of Upsilon_p xi~, xi~ the platform pose with the lab code's dead zones on
@@ -25,7 +25,7 @@ def map_pose(upsilon: np.ndarray, xi: np.ndarray, roll_deadzone_rad: float,
             + upsilon[row, 3] * roll + upsilon[row, 4] * yaw)
 
 
-@inline
+@jit
 def foot_attractor(k: StrategyConstants, xi: np.ndarray, attractor_out: np.ndarray) -> float:
     """Eq. 8 for one foot: writes x_d^i (3,) (the minimum height applied) and returns the
     self-rotation rate omega_h^i (rad/s, bounded)."""
@@ -40,7 +40,7 @@ def foot_attractor(k: StrategyConstants, xi: np.ndarray, attractor_out: np.ndarr
     return min(max(omega, -lim), lim)
 
 
-@inline
+@jit
 def palms_separated(k: StrategyConstants, distance_m: np.ndarray, axis: np.ndarray) -> bool:
     """The palms are apart along the grasp axis (lab code): force assistance and squeezing act
     only then."""
@@ -48,7 +48,7 @@ def palms_separated(k: StrategyConstants, distance_m: np.ndarray, axis: np.ndarr
                + distance_m[2] * axis[2]) > k.min_palm_separation_m
 
 
-@inline
+@jit
 def individual(k: StrategyConstants, x: Sensed, grasped: bool, attractors: np.ndarray,
                omega_h: np.ndarray, palm_normals: np.ndarray, distance_m: np.ndarray,
                v_d: np.ndarray, w_h: np.ndarray, out: TickOutput) -> None:
@@ -75,7 +75,7 @@ def individual(k: StrategyConstants, x: Sensed, grasped: bool, attractors: np.nd
         haptics.reflect_individual(k, force[i], f_des[i], palm_normals[i], reflected[i])
 
 
-@inline
+@jit
 def fetching(k: StrategyConstants, s: StrategyState, x: Sensed, attractors: np.ndarray,
              omega_h: np.ndarray, palm_normals: np.ndarray, v_d: np.ndarray,
              w_h: np.ndarray, out: TickOutput) -> None:
@@ -101,7 +101,7 @@ def fetching(k: StrategyConstants, s: StrategyState, x: Sensed, attractors: np.n
             haptics.fetch_cue(k, pos[i], attractors[i], reflected[i])
 
 
-@inline
+@jit
 def distance_to(a: np.ndarray, b: np.ndarray) -> float:
     """||a - b|| of two 3-vectors (m)."""
     dx, dy, dz = a[0] - b[0], a[1] - b[1], a[2] - b[2]

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from fourarm.jit import inline
+from fourarm.jit import jit
 from fourarm.strategies.coordinated import latch
 from fourarm.strategies.individual import distance_to
 from fourarm.strategies.state import (
@@ -26,14 +26,14 @@ from fourarm.strategies.state import (
 )
 
 
-@inline
+@jit
 def release_distance(k: StrategyConstants, s: StrategyState) -> float:
     """epsilon_D = ||x_0^D|| + the release margin (m)."""
     x0 = s.distance_latched_m
     return math.sqrt(x0[0] ** 2 + x0[1] ** 2 + x0[2] ** 2) + k.release_margin_m
 
 
-@inline
+@jit
 def transition(k: StrategyConstants, s: StrategyState, x: Sensed, grasped: bool,
                distance_m: np.ndarray, distance_norm_m: float, attractors: np.ndarray) -> None:
     """One step of Figure 4 on ``s.mode`` (and ``s.fetched``); latches x_0^D and the centre

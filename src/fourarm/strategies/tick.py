@@ -16,7 +16,7 @@ import math
 import numpy as np
 
 from fourarm.control.spatial import copy1, palm_normal
-from fourarm.jit import inline, jit
+from fourarm.jit import jit
 from fourarm.strategies import arm, coordinated, grasp, haptics, individual, modes
 from fourarm.strategies.state import (
     COORDINATED,
@@ -31,7 +31,7 @@ from fourarm.strategies.state import (
 QUAT_NORM_TOLERANCE = 2e-3  # |q|^2 - 1 beyond which a palm quaternion is not a rotation
 
 
-@inline
+@jit
 def inputs_valid(x: Sensed, dt_s: float) -> bool:
     """Every reading finite and both palm quaternions unit (within QUAT_NORM_TOLERANCE)."""
     pos, vel, angvel, force = (x.palm_position_m, x.palm_velocity_m_s, x.palm_angvel_rad_s,

@@ -27,17 +27,17 @@ def run_participant(ls: LoopState, vp: ParticipantModel, limit: int,
     """Up to ``limit`` ticks of the loop ``ls`` driven by the participant ``vp``; stops one
     tick after the participant is done. Returns the number of ticks run."""
     percept, foot, hand, screws = ls.percept, ls.foot, ls.hand, ls.screws_done
-    plan = vp.plan
-    hands, done, screws_done = plan.hand, plan.done, plan.screws_done
+    st = vp.plan.m[0]  # the participant's memory record
+    hands = st.hand
     ran = 0
     while ran < limit:
         participant_tick(vp, percept, rng, leg_rng, foot)
         for r in range(6):
             hand[r] = hands[r]
-        screws[0] = screws_done[0]
+        screws[0] = st.screws_done
         next_tick(ls, twin_rng)
         ran += 1
-        if done[0]:
+        if st.done:
             break
     return ran
 
