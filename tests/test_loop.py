@@ -76,8 +76,8 @@ def test_the_loop_objects_are_views_of_one_state():
     assert pc.t_s == pytest.approx(40 * p.timing.control_dt_s)
     # the last logged row is the tick before the current one
     assert loop.log.column("t_s")[-1] == pytest.approx(39 * p.timing.control_dt_s)
-    loop.state.s.mode[0] = 3
-    assert loop.mode == "fetching" and loop.strategy_state.mode_name == "fetching"
+    loop.state.s.mode = 3
+    assert loop.mode == "fetching" and loop.telemetry.mode == "fetching"
 
 
 def test_ft_noise_is_drawn_from_the_twins_stream():

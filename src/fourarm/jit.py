@@ -106,12 +106,12 @@ def as_record(values) -> np.recarray:
     its fields by name (``st.step += 1``, ``st.via[i, 2] = z``); a record is passed as one
     pointer, so a struct of a hundred fields costs nothing to pass between functions, unlike
     a named tuple of arrays. In Python ``rec[0]`` is a ``numpy.record`` with the same
-    attribute access."""
+    attribute access. Boolean arrays become uint8 (0/1) arrays."""
     fields = []
     for name, v in zip(values._fields, values, strict=True):
         a = np.asarray(v)
         if a.dtype.kind == "b":
-            dt = np.bool_
+            dt = np.bool_ if a.ndim == 0 else np.uint8  # numba: no bool arrays in records
         elif a.dtype.kind in "iu":
             dt = np.int64
         else:

@@ -118,7 +118,7 @@ def write_percept(ls: LoopState) -> None:
         b[P_QUAT + r] = xquat[obj, r] if obj >= 0 else (1.0 if r == 0 else 0.0)
     b[P_SCALE] = tw.scale_display_kg[0]
     b[P_T] = devices.trial_time_s(tw)
-    b[P_MODE] = ls.s.mode[0]
+    b[P_MODE] = ls.s.mode
 
 
 @jit
@@ -155,11 +155,11 @@ def write_log_row(ls: LoopState) -> None:
     tau_d, tau_m = out.platform_torque_reflected, out.platform_torque_command
     foot, joints, hand = ls.foot, ls.joints_rad, ls.hand
     obj = tw.object_body
-    mode = ls.s.mode[0]
+    mode = ls.s.mode
     row[L.T_S] = devices.trial_time_s(tw)
-    row[L.GRASPED] = 1.0 if out.grasped[0] else 0.0
+    row[L.GRASPED] = 1.0 if out.grasped else 0.0
     row[L.COORDINATED_FLAG] = 1.0 if (mode == COORDINATED or mode == RELEASED) else 0.0
-    row[L.INPUT_VALID] = 1.0 if out.input_valid[0] else 0.0
+    row[L.INPUT_VALID] = 1.0 if out.input_valid else 0.0
     if obj >= 0:
         xpos, xquat = tw.xpos, tw.xquat
         for r in range(3):
@@ -328,7 +328,7 @@ class ClosedLoop:
 
     @property
     def mode(self) -> str:
-        return MODE_NAMES[int(self.state.s.mode[0])]
+        return MODE_NAMES[int(self.state.s.mode)]
 
     @property
     def telemetry(self) -> Telemetry:

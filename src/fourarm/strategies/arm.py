@@ -42,11 +42,11 @@ def hold(k: StrategyConstants, x: Sensed, out: TickOutput) -> None:
     """The safe command on a bad sample: no desired motion, no reflected torque, only damping
     on whatever feedback is finite (arms: -d2 v, -D_o omega; platforms: -D_M xi_dot, within
     the effort limits). The state is left as it was."""
-    out.grasped[0] = False
-    out.input_valid[0] = False
-    out.squeeze_rate_m_s[0] = 0.0
-    out.distance_norm_m[0] = np.nan
-    out.release_distance_m[0] = np.nan
+    out.grasped = False
+    out.input_valid = False
+    out.squeeze_rate_m_s = 0.0
+    out.distance_norm_m = np.nan
+    out.release_distance_m = np.nan
     fill1(out.force_normal_meas_n, np.nan)
     fill1(out.force_normal_des_n, 0.0)
     fill1(out.force_window_mean_n, np.nan)

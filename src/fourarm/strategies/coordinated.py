@@ -50,7 +50,7 @@ def latch(k: StrategyConstants, s: StrategyState, x: Sensed, distance_m: np.ndar
     """At the grasp (Figure 4): latch x_0^D = P x^D (eq. 19; P zeroes x and z, lab code) and,
     with ``latch_center_offset`` (reading 8), the offset that keeps the palms' centre where it
     is when coordination starts."""
-    s.has_grasped_once[0] = True
+    s.has_grasped_once = True
     latched, offset, projection = s.distance_latched_m, s.center_offset_m, k.distance_projection
     for r in range(3):
         latched[r] = projection[r] * distance_m[r]
@@ -71,7 +71,7 @@ def coordinated(k: StrategyConstants, s: StrategyState, x: Sensed, grasped: bool
     """C or C+F while coordinated or released: ``v_d`` (2, 3), ``w_h`` (2, 3), target forces,
     rendered torques, attractors and desired normals into ``out``. Returns xdot_h (m/s)."""
     j = k.dominant_foot
-    held = grasped and s.mode[0] == COORDINATED
+    held = grasped and s.mode == COORDINATED
     latched, offset, pos = s.distance_latched_m, s.center_offset_m, x.palm_position_m
     c = np.empty(3)
     squeeze, omega_h = center_command(k, x.xi[j], latched, c)

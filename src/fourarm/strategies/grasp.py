@@ -24,15 +24,16 @@ def normal_force(palm_force_n: np.ndarray, palm_normal: np.ndarray) -> float:
 def push_window(s: StrategyState, force_normal_n: np.ndarray, mean_out: np.ndarray) -> None:
     """Push one (2,) sample into the ring ``s.window_n``; ``mean_out`` (2,) gets mu_F, 0 for
     both arms until n samples have been seen."""
-    window, count, at = s.window_n, s.window_count, s.window_index
+    window = s.window_n
     n = window.shape[1]
-    index = at[0]
+    index = s.window_index
     for i in range(2):
         window[i, index] = force_normal_n[i]
-    count[0] = min(count[0] + 1, n)
-    at[0] = (index + 1) % n
+    s.window_count = min(s.window_count + 1, n)
+    s.window_index = (index + 1) % n
+    full = s.window_count >= n
     for i in range(2):
-        if count[0] >= n:
+        if full:
             acc = 0.0
             for k in range(n):
                 acc += window[i, k]

@@ -38,7 +38,7 @@ def transition(k: StrategyConstants, s: StrategyState, x: Sensed, grasped: bool,
                distance_m: np.ndarray, distance_norm_m: float, attractors: np.ndarray) -> None:
     """One step of Figure 4 on ``s.mode`` (and ``s.fetched``); latches x_0^D and the centre
     offset when coordination starts. ``attractors`` (2, 3) are the feet's eq. 8 attractors."""
-    mode = s.mode[0]
+    mode = s.mode
     fetched, pos = s.fetched, x.palm_position_m
     start = False
     if mode == INDIVIDUAL and grasped:
@@ -58,6 +58,6 @@ def transition(k: StrategyConstants, s: StrategyState, x: Sensed, grasped: bool,
         if fetched[0] and fetched[1]:
             mode = INDIVIDUAL
             fetched[0] = fetched[1] = False
-    s.mode[0] = mode
+    s.mode = mode
     if start:
         latch(k, s, x, distance_m)

@@ -15,17 +15,18 @@ import math
 
 import numpy as np
 
-from fourarm.jit import ensure_fresh_caches, specialized
+from fourarm.jit import as_record, ensure_fresh_caches, specialized
 from fourarm.params.model import Params
 from fourarm.strategies import arm
 from fourarm.strategies.state import (
     COORDINATED,
     MODE_NAMES,
     RELEASED,
-    Sensed,
     StrategyState,
     TickOutput,
+    copy_record,
     empty_output,
+    empty_sensed,
     initial_state,
 )
 from fourarm.strategies.tick import tick
@@ -46,7 +47,7 @@ class SharedControl:
         ensure_fresh_caches()
         self.params = params
         self.name = variant or params.strategy
-        self.constants = constants_for(params, variant)
+        self.constants = as_record(constants_for(params, variant))[0]  # one record
         self._tick = None  # the tick specialized to this strategy's argument types
 
     def initial_state(self) -> StrategyState:
@@ -77,20 +78,20 @@ class SharedControl:
         return "non-unit palm_quat_wxyz"
 
     @staticmethod
-    def _sensed(obs: Observation) -> Sensed:
-        def arr(name, shape):
+    def _sensed(obs: Observation) -> np.record:
+        """The readings of ``obs`` as a :class:`Sensed` record (a missing one as zeros)."""
+        x = empty_sensed()
+        for name in _OBS_FIELDS:
             a = getattr(obs, name)
-            return np.zeros(shape) if a is None else np.ascontiguousarray(a, dtype=float)
-
-        return Sensed(arr("palm_position_m", (2, 3)), arr("palm_velocity_m_s", (2, 3)),
-                      arr("palm_quat_wxyz", (2, 4)), arr("palm_angvel_rad_s", (2, 3)),
-                      arr("palm_force_n", (2, 3)), arr("xi", (2, 5)), arr("xi_dot", (2, 5)))
+            if a is not None:
+                x[name] = a
+        return x
 
     def step(self, state: StrategyState, obs: Observation, dt_s: float):
         """One control tick. Returns (new_state, Command, Telemetry); ``state`` is not
         changed. A missing, non-finite or stale sample holds (zero desired motion, damping
         only) and says why in ``Telemetry.hold_reason``."""
-        new = state.copy()
+        new = copy_record(state)
         out = empty_output()
         reason = self._missing_or_stale(obs)
         x = self._sensed(obs)
@@ -100,7 +101,7 @@ class SharedControl:
             if self._tick is None:
                 self._tick = specialized(tick, self.constants, new, x, float(dt_s), out)
             self._tick(self.constants, new, x, float(dt_s), out)
-            if not out.input_valid[0]:
+            if not out.input_valid:
                 reason = self._invalid_reason(obs)
         return new, _command(out), telemetry(new, out, reason)
 
@@ -113,15 +114,15 @@ def _command(out: TickOutput) -> Command:
 
 def telemetry(state: StrategyState, out: TickOutput, hold_reason: str = "") -> Telemetry:
     """The tick's telemetry as a Python record (names for the mode, booleans)."""
-    mode = int(state.mode[0])
+    mode = int(state.mode)
     return Telemetry(
-        mode=MODE_NAMES[mode], grasped=bool(out.grasped[0]),
-        coordinated=mode in (COORDINATED, RELEASED), input_valid=bool(out.input_valid[0]),
+        mode=MODE_NAMES[mode], grasped=bool(out.grasped),
+        coordinated=mode in (COORDINATED, RELEASED), input_valid=bool(out.input_valid),
         hold_reason=hold_reason, force_normal_meas_n=out.force_normal_meas_n,
         force_normal_des_n=out.force_normal_des_n, force_window_mean_n=out.force_window_mean_n,
         attractor_m=out.attractor_m, palm_normal_desired=out.palm_normal_desired,
-        squeeze_rate_m_s=float(out.squeeze_rate_m_s[0]),
+        squeeze_rate_m_s=float(out.squeeze_rate_m_s),
         self_rotation_rad_s=out.self_rotation_rad_s,
-        distance_norm_m=float(out.distance_norm_m[0]),
-        release_distance_m=float(out.release_distance_m[0]),
+        distance_norm_m=float(out.distance_norm_m),
+        release_distance_m=float(out.release_distance_m),
         fetched=(bool(state.fetched[0]), bool(state.fetched[1])))

@@ -8,10 +8,16 @@ frame (= the right robot's base frame, reference-data §1b).
 - :class:`StrategyConstants`: the parameters of one strategy (Appendix B, the lab code) and the
   tele-functioning matrices built from them; constant during a trial.
 - :class:`StrategyState`: the strategy's memory between ticks (mode, grasp window, damping
-  basis, latched x_0^D and centre offset, fetched feet). Scalars are one-element arrays, so
-  that the tick updates the state in place; :meth:`SharedControl.step` works on a copy.
+  basis, latched x_0^D and centre offset, fetched feet); the tick updates it in place,
+  :meth:`SharedControl.step` works on a copy.
 - :class:`Sensed`: one tick's sensor readings (arms and platforms).
 - :class:`TickOutput`: everything one tick computes: the command and its telemetry.
+
+The constants are a named tuple while they are built (a variant adapts them with
+``_replace``) and a record (:func:`fourarm.jit.as_record`) once the tick runs; state, readings
+and output are records. A record is one pointer to compiled code, however many fields it
+has, and numpy gives it the same attribute access in Python (``state.mode``,
+``out.force_control_n``).
 """
 
 from __future__ import annotations
@@ -28,6 +34,7 @@ from fourarm.control.telefunction import (
     pose_map_coordinated,
     pose_map_uncoordinated,
 )
+from fourarm.jit import as_record
 from fourarm.params.model import Params
 
 LEFT, RIGHT = 0, 1
@@ -140,38 +147,40 @@ def strategy_constants(p: Params) -> StrategyConstants:
 
 
 class StrategyState(NamedTuple):
-    """The strategy's memory between ticks."""
+    """The strategy's memory between ticks (held as a record: see :func:`initial_state`)."""
 
-    mode: np.ndarray  # (1,) int64: INDIVIDUAL, COORDINATED, RELEASED or FETCHING
+    mode: int  # INDIVIDUAL, COORDINATED, RELEASED or FETCHING
     window_n: np.ndarray  # (2, n) the last n normal forces of each arm (eq. 12), a ring
-    window_count: np.ndarray  # (1,) int64 samples seen, up to n
-    window_index: np.ndarray  # (1,) int64 next slot of the ring
+    window_count: int  # samples seen, up to n
+    window_index: int  # next slot of the ring
     damping_dir: np.ndarray  # (2, 3) first eigenvector of D (eq. 3), kept at rest
     distance_latched_m: np.ndarray  # (3,) x_0^D latched at the grasp (eq. 19)
     center_offset_m: np.ndarray  # (3,) latched centre offset (reading 8)
     fetched: np.ndarray  # (2,) bool: each foot has fetched its robot (Figure 4)
-    has_grasped_once: np.ndarray  # (1,) bool
-
-    @property
-    def mode_name(self) -> str:
-        return MODE_NAMES[int(self.mode[0])]
-
-    def copy(self) -> StrategyState:
-        return StrategyState(*(a.copy() for a in self))
+    has_grasped_once: bool
 
 
-def initial_state(k: StrategyConstants) -> StrategyState:
-    """Before the first tick: individual control, empty grasp window."""
-    return StrategyState(
-        mode=np.zeros(1, dtype=np.int64), window_n=np.zeros((2, k.window_ticks)),
-        window_count=np.zeros(1, dtype=np.int64), window_index=np.zeros(1, dtype=np.int64),
-        damping_dir=k.palm_normal_desired.copy(), distance_latched_m=np.zeros(3),
+def initial_state(k) -> np.record:
+    """Before the first tick: individual control, empty grasp window (a record; its fields
+    are the names of :class:`StrategyState`)."""
+    return as_record(StrategyState(
+        mode=INDIVIDUAL, window_n=np.zeros((2, int(k.window_ticks))), window_count=0,
+        window_index=0, damping_dir=np.array(k.palm_normal_desired), distance_latched_m=np.zeros(3),
         center_offset_m=np.zeros(3), fetched=np.zeros(2, dtype=np.bool_),
-        has_grasped_once=np.zeros(1, dtype=np.bool_))
+        has_grasped_once=False))[0]
+
+
+def copy_record(r: np.record) -> np.record:
+    """A copy of the record ``r`` in a buffer of its own."""
+    return np.array([r], dtype=r.dtype).view(np.recarray)[0]
+
+
+def mode_name(state) -> str:
+    return MODE_NAMES[int(state.mode)]
 
 
 class Sensed(NamedTuple):
-    """One tick's sensor readings (world frame, SI)."""
+    """One tick's sensor readings (world frame, SI), held as a record (:func:`empty_sensed`)."""
 
     palm_position_m: np.ndarray  # (2, 3)
     palm_velocity_m_s: np.ndarray  # (2, 3)
@@ -182,13 +191,15 @@ class Sensed(NamedTuple):
     xi_dot: np.ndarray  # (2, 5)
 
 
-def empty_sensed() -> Sensed:
+def empty_sensed() -> np.record:
     z = np.zeros
-    return Sensed(z((2, 3)), z((2, 3)), z((2, 4)), z((2, 3)), z((2, 3)), z((2, 5)), z((2, 5)))
+    return as_record(Sensed(z((2, 3)), z((2, 3)), z((2, 4)), z((2, 3)), z((2, 3)), z((2, 5)),
+                            z((2, 5))))[0]
 
 
 class TickOutput(NamedTuple):
-    """What one tick writes: the command (first six fields) and its telemetry."""
+    """What one tick writes: the command (first six fields) and its telemetry (a record:
+    :func:`empty_output`)."""
 
     palm_velocity_desired_m_s: np.ndarray  # (2, 3) xdot_d after saturation
     palm_angvel_desired_rad_s: np.ndarray  # (2, 3) omega_d
@@ -202,15 +213,21 @@ class TickOutput(NamedTuple):
     attractor_m: np.ndarray  # (2, 3) x_d^i (eq. 8, or x_d^C -/+ x_d^D / 2 when coordinated)
     palm_normal_desired: np.ndarray  # (2, 3) z_o,d^i
     self_rotation_rad_s: np.ndarray  # (2,) omega_h^i (coordinated: omega_h . n^i)
-    squeeze_rate_m_s: np.ndarray  # (1,) xdot_h
-    distance_norm_m: np.ndarray  # (1,) ||x^D||
-    release_distance_m: np.ndarray  # (1,) epsilon_D (nan before the first grasp)
-    grasped: np.ndarray  # (1,) bool, eq. 12
-    input_valid: np.ndarray  # (1,) bool: False when the tick held on a bad sample
+    squeeze_rate_m_s: float  # xdot_h
+    distance_norm_m: float  # ||x^D||
+    release_distance_m: float  # epsilon_D (nan before the first grasp)
+    grasped: bool  # eq. 12
+    input_valid: bool  # False when the tick held on a bad sample
 
 
-def empty_output() -> TickOutput:
-    z = np.zeros
-    return TickOutput(z((2, 3)), z((2, 3)), z((2, 3)), z((2, 3)), z((2, 5)), z((2, 5)), z(2),
-                      z(2), z(2), z((2, 3)), z((2, 3)), z(2), z(1), z(1), z(1),
-                      np.zeros(1, dtype=np.bool_), np.ones(1, dtype=np.bool_))
+_EMPTY_OUTPUT = None
+
+
+def empty_output() -> np.record:
+    global _EMPTY_OUTPUT
+    if _EMPTY_OUTPUT is None:
+        z = np.zeros
+        _EMPTY_OUTPUT = as_record(TickOutput(
+            z((2, 3)), z((2, 3)), z((2, 3)), z((2, 3)), z((2, 5)), z((2, 5)), z(2), z(2), z(2),
+            z((2, 3)), z((2, 3)), z(2), 0.0, 0.0, 0.0, False, True))
+    return _EMPTY_OUTPUT.copy()[0]

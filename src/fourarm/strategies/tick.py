@@ -59,7 +59,7 @@ def tick(k: StrategyConstants, s: StrategyState, x: Sensed, dt_s: float,
     if not inputs_valid(x, dt_s):
         arm.hold(k, x, out)
         return
-    out.input_valid[0] = True
+    out.input_valid = True
     quat, force, xi, pos = x.palm_quat_wxyz, x.palm_force_n, x.xi, x.palm_position_m
     f_meas, f_mean = out.force_normal_meas_n, out.force_window_mean_n
     palm_normals = np.empty((2, 3))
@@ -68,7 +68,7 @@ def tick(k: StrategyConstants, s: StrategyState, x: Sensed, dt_s: float,
         f_meas[i] = grasp.normal_force(force[i], palm_normals[i])
     grasp.push_window(s, f_meas, f_mean)
     grasped = grasp.is_grasped(f_mean, k.grasp_threshold_n)
-    out.grasped[0] = grasped
+    out.grasped = grasped
     attractors = np.empty((2, 3))
     omega_h = np.empty(2)
     for i in range(2):  # eq. 8 for both feet
@@ -82,7 +82,7 @@ def tick(k: StrategyConstants, s: StrategyState, x: Sensed, dt_s: float,
     v_d = np.zeros((2, 3))
     w_h = np.zeros((2, 3))
     squeeze = 0.0
-    mode = s.mode[0]
+    mode = s.mode
     if mode == COORDINATED or mode == RELEASED:
         speed_limit = k.speed_limit_coordinated_m_s
         squeeze = coordinated.coordinated(k, s, x, grasped, distance, v_d, w_h, out)
@@ -96,7 +96,7 @@ def tick(k: StrategyConstants, s: StrategyState, x: Sensed, dt_s: float,
     for i in range(2):
         arm.arm_command(k, s, x, i, v_d[i], w_h[i], speed_limit, dt_s, out)  # eqs. 3-4
     haptics.platform_command(k, x, out)
-    out.squeeze_rate_m_s[0] = squeeze
-    out.distance_norm_m[0] = distance_norm
-    out.release_distance_m[0] = (modes.release_distance(k, s) if s.has_grasped_once[0]
+    out.squeeze_rate_m_s = squeeze
+    out.distance_norm_m = distance_norm
+    out.release_distance_m = (modes.release_distance(k, s) if s.has_grasped_once
                                  else np.nan)
