@@ -69,14 +69,15 @@ def test_the_loop_objects_are_views_of_one_state():
     loop.advance(40)
     assert loop.log.n == loop.tick_count == 40
     tel = loop.telemetry
-    np.testing.assert_array_equal(tel.force_normal_meas_n, loop.state.out.force_normal_meas_n)
-    np.testing.assert_array_equal(loop.last_tau_m, loop.state.out.platform_torque_command)
+    out, x = loop.state.out[0], loop.state.x[0]  # the loop's records
+    np.testing.assert_array_equal(tel.force_normal_meas_n, out.force_normal_meas_n)
+    np.testing.assert_array_equal(loop.last_tau_m, out.platform_torque_command)
     pc = loop.percept()
-    np.testing.assert_array_equal(pc.xi, loop.state.x.xi)
+    np.testing.assert_array_equal(pc.xi, x.xi)
     assert pc.t_s == pytest.approx(40 * p.timing.control_dt_s)
     # the last logged row is the tick before the current one
     assert loop.log.column("t_s")[-1] == pytest.approx(39 * p.timing.control_dt_s)
-    loop.state.s.mode = 3
+    loop.state.s[0].mode = 3
     assert loop.mode == "fetching" and loop.telemetry.mode == "fetching"
 
 
@@ -134,9 +135,9 @@ def test_lazy_sensors_leave_the_trajectory_unchanged():
     """Sensors computed only on each tick's last physics step: the same trial."""
     p = load_params(strategy="C+F")
     a = _participant_loop(p, seconds=1.5)
-    assert a.state.twin.lazy_sensors
+    assert a.twin.device.lazy_sensors
     b = _participant_loop(p, seconds=1.5)
-    b.state = b.state._replace(twin=b.state.twin._replace(lazy_sensors=False))
+    b.twin.device.lazy_sensors = False
     a.advance(10**9)
     participant_driver(b, b.n_ticks)
     _assert_same_log(a, b)

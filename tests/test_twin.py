@@ -53,7 +53,7 @@ def test_palm_jacobian_equals_mujoco_and_finite_differences():
             d.qpos[arm.qadr] = q
             mujoco.mj_forward(m, d)
             devices.palm_jacobian(tw.arrays, i)
-            J = tw.arrays.jacobian[i]
+            J = tw.device.jacobian[i]
             mujoco.mj_jacSite(m, d, jp, jr, arm.palm_site)
             np.testing.assert_allclose(J[:3], jp[:, arm.dadr], atol=1e-12)
             np.testing.assert_allclose(J[3:], jr[:, arm.dadr], atol=1e-12)

@@ -59,7 +59,7 @@ def _record(strategy: str, seconds: float):
     act = vp.act
 
     def rec_act(pc, rng=None):
-        x = loop.state.x  # what this tick's strategy step read
+        x = loop.state.x[0]  # what this tick's strategy step read
         obs.append(Observation(pc.t_s, *(a.copy() for a in x)))
         percepts.append(percept_buffer(pc))
         return act(pc, rng)
@@ -163,7 +163,8 @@ def bench_compiled_tick(seconds: float) -> float:
     vp = VirtualParticipant(ParticipantParams(), p, 0)
     loop = ClosedLoop(p, vp, max_time_s=seconds)
     every = vp.plan_every
-    ls = loop.state._replace(twin=loop.state.twin._replace(substeps=0))  # physics off
+    loop.twin.device.substeps = 0  # physics off: the same tick again and again
+    ls = loop.state
     run = specialized(run_participant, ls, vp.model, every, loop.twin.rng, vp.rng, vp.leg_rng)
     run(ls, vp.model, loop.n_ticks // 2, loop.twin.rng, vp.rng, vp.leg_rng)
     samples = []
@@ -181,7 +182,7 @@ def replay_inputs(tw: TwinArrays, inputs: np.ndarray, n_ticks: int) -> None:
     period of ``mj_step`` calls (``devices.step_physics``), nothing else (the floor ``fourarm
     bench`` compares a trial against)."""
     nu = tw.ctrl.shape[0]
-    obj = tw.object_body
+    obj = tw.dev[0].object_body
     for k in range(n_ticks):
         for r in range(nu):
             tw.ctrl[r] = inputs[k, r]
@@ -194,10 +195,12 @@ def replay_inputs(tw: TwinArrays, inputs: np.ndarray, n_ticks: int) -> None:
 def _twin_on(tw, data, holder) -> TwinArrays:
     """The twin's arrays over another ``MjData`` of the same model."""
     holder.setdefault("pairs", []).append(native.register(tw.model, data))
+    dev = tw.arrays.dev.copy()
+    dev[0].data_ptr = data._address
+    dev[0].scale_display_kg = dev[0].clock_s = 0.0
     return tw.arrays._replace(
-        data_ptr=data._address, qpos=data.qpos, qvel=data.qvel, ctrl=data.ctrl,
-        sensordata=data.sensordata, xfrc_applied=data.xfrc_applied,
-        scale_display_kg=np.zeros(1), clock_s=np.zeros(1))
+        qpos=data.qpos, qvel=data.qvel, ctrl=data.ctrl, sensordata=data.sensordata,
+        xfrc_applied=data.xfrc_applied, dev=dev)
 
 
 def _trial_against_physics(p, d: Path, k: int, max_time_s: float) -> dict:

@@ -100,7 +100,7 @@ def ensure_fresh_caches(package_dir: str | None = None, cache_dirs=None) -> bool
     return True
 
 
-def as_record(values) -> np.recarray:
+def as_record(values) -> np.ndarray:
     """A named tuple of numbers and fixed-size arrays as a one-element record array (numpy
     structured dtype, one field per name). Compiled code takes ``rec[0]`` and reads and writes
     its fields by name (``st.step += 1``, ``st.via[i, 2] = z``); a record is passed as one
@@ -117,7 +117,9 @@ def as_record(values) -> np.recarray:
         else:
             dt = np.float64
         fields.append((name, dt, a.shape) if a.shape else (name, dt))
-    rec = np.zeros(1, dtype=np.dtype(fields, align=True)).view(np.recarray)
+    # a plain array whose items are numpy.record (attribute access), without recarray's
+    # Python-level indexing
+    rec = np.zeros(1, dtype=np.dtype((np.record, np.dtype(fields, align=True))))
     for name, v in zip(values._fields, values, strict=True):
         rec[name][0] = v
     return rec

@@ -29,23 +29,12 @@ PINV_DAMPING = 1e-4  # damped pseudo-inverse J^T (J J^T + 1e-4 I)^-1 of the post
 SENSOR_OFF = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
 
 
-class TwinArrays(NamedTuple):
-    """Everything the compiled ports read and write (arrays are views or owned state)."""
+class DeviceState(NamedTuple):
+    """The simulated devices' indices into MuJoCo's arrays, constants and own state (held as
+    one record: :func:`fourarm.jit.as_record`)."""
 
     model_ptr: int  # address of the mjModel
     data_ptr: int  # address of the mjData
-    qpos: np.ndarray  # views of mjData
-    qvel: np.ndarray
-    ctrl: np.ndarray
-    site_xpos: np.ndarray
-    site_xmat: np.ndarray
-    sensordata: np.ndarray
-    xpos: np.ndarray
-    xquat: np.ndarray
-    xaxis: np.ndarray
-    xanchor: np.ndarray
-    xfrc_applied: np.ndarray
-    disable_flags: np.ndarray  # (1,) int32 view of mjModel.opt.disableflags
     lazy_sensors: bool  # sensors only on the last physics step of a tick (tested same)
     substeps: int  # physics steps per control tick
     physics_dt_s: float
@@ -78,21 +67,40 @@ class TwinArrays(NamedTuple):
     platform_wall_start: np.ndarray  # (5,)
     object_body: int  # -1 without an object
     scale_adr: int
-    scale_display_kg: np.ndarray  # (1,) state: the scale's filtered display
+    scale_display_kg: float  # state: the scale's filtered display
     scale_alpha: float  # display filter per tick
-    clock_s: np.ndarray  # (1,) state: mjData.time, tracked as mj_step advances it
-    t0_s: np.ndarray  # (1,) mjData.time at the end of the F/T calibration (trial time 0)
+    clock_s: float  # state: mjData.time, tracked as mj_step advances it
+    t0_s: float  # mjData.time at the end of the F/T calibration (trial time 0)
+
+
+class TwinArrays(NamedTuple):
+    """Everything the compiled ports read and write: views of MuJoCo's ``mjData`` and the
+    devices' record (``dev[0]``, a :class:`DeviceState`)."""
+
+    qpos: np.ndarray
+    qvel: np.ndarray
+    ctrl: np.ndarray
+    site_xpos: np.ndarray
+    site_xmat: np.ndarray
+    sensordata: np.ndarray
+    xpos: np.ndarray
+    xquat: np.ndarray
+    xaxis: np.ndarray
+    xanchor: np.ndarray
+    xfrc_applied: np.ndarray
+    disable_flags: np.ndarray  # (1,) int32 view of mjModel.opt.disableflags
+    dev: np.recarray  # (1,) DeviceState
 
 
 @jit
 def palm_jacobian(tw: TwinArrays, i: int) -> None:
-    """``tw.jacobian[i]`` of the serial hinge chain from the joint axes and anchors of the same
-    forward pass as the site pose: J_p = a x (p - anchor), J_r = a (what mj_jacSite computes,
-    in another summation order)."""
-    # leaf arrays bound once: each access through a named tuple costs reference counting
-    xaxis, xanchor, site_xpos, joint = tw.xaxis, tw.xanchor, tw.site_xpos, tw.arm_joint
-    ps = tw.palm_site[i]
-    J = tw.jacobian[i]
+    """The palm Jacobian ``jacobian[i]`` (of the devices' record) of the serial hinge chain
+    from the joint axes and anchors of the same forward pass as the site pose:
+    J_p = a x (p - anchor), J_r = a (what mj_jacSite computes, in another summation order)."""
+    dv = tw.dev[0]
+    xaxis, xanchor, site_xpos, joint = tw.xaxis, tw.xanchor, tw.site_xpos, dv.arm_joint
+    ps = dv.palm_site[i]
+    J = dv.jacobian[i]
     for c in range(7):
         jn = joint[i, c]
         ax, ay, az = xaxis[jn, 0], xaxis[jn, 1], xaxis[jn, 2]
@@ -112,9 +120,10 @@ def read_arm(tw: TwinArrays, i: int, ft_noise: np.ndarray, x: Sensed,
     F_R,m (raw + sensor bias (+ noise ``ft_noise`` (3,) standard normals), minus the tool's
     weight and the estimated bias, filtered ``F_f = (1 - a) F_f + a F`` once per tick, rotated
     into the world frame and signed as the force on the palm) and the joint angles."""
+    dv = tw.dev[0]
     palm_jacobian(tw, i)
-    J = tw.jacobian[i]
-    qpos, qvel, qadr, dadr = tw.qpos, tw.qvel, tw.arm_qadr, tw.arm_dadr
+    J = dv.jacobian[i]
+    qpos, qvel, qadr, dadr = tw.qpos, tw.qvel, dv.arm_qadr, dv.arm_dadr
     vel, angvel, pos = x.palm_velocity_m_s, x.palm_angvel_rad_s, x.palm_position_m
     site_xpos, site_xmat, sensordata = tw.site_xpos, tw.site_xmat, tw.sensordata
     qd = np.empty(7)
@@ -129,16 +138,16 @@ def read_arm(tw: TwinArrays, i: int, ft_noise: np.ndarray, x: Sensed,
             vel[i, r] = s
         else:
             angvel[i, r - 3] = s
-    ps = tw.palm_site[i]
+    ps = dv.palm_site[i]
     for r in range(3):
         pos[i, r] = site_xpos[ps, r]
     native.mat_to_quat(x.palm_quat_wxyz[i], site_xmat, ps)
-    fs, fa = tw.ft_site[i], tw.ft_force_adr[i]
-    mg = -GRAVITY_M_S2 * tw.tool_mass_kg
-    alpha = tw.ft_filter_alpha
-    noise_std = tw.ft_noise_std_n
-    bias, bias_est = tw.ft_sensor_bias_n, tw.ft_bias_estimate_n
-    filt = tw.ft_filtered_n[i]
+    fs, fa = dv.ft_site[i], dv.ft_force_adr[i]
+    mg = -GRAVITY_M_S2 * dv.tool_mass_kg
+    alpha = dv.ft_filter_alpha
+    noise_std = dv.ft_noise_std_n
+    bias, bias_est = dv.ft_sensor_bias_n, dv.ft_bias_estimate_n
+    filt = dv.ft_filtered_n[i]
     for r in range(3):
         raw = sensordata[fa + r] + bias[i, r]
         if noise_std > 0:
@@ -159,8 +168,9 @@ def command_arm(tw: TwinArrays, i: int, force_n: np.ndarray, torque_nm: np.ndarr
     and the damped pseudo-inverse J^+ = J^T (J J^T + 1e-4 I)^-1, so the redundant elbow
     neither drifts nor disturbs the palm wrench. ``joints_rad`` (2, 7) are this tick's
     angles; the Jacobian is the one of this tick's read."""
-    J = tw.jacobian[i]
-    null_age, projector = tw.null_age, tw.null_projector
+    dv = tw.dev[0]
+    J = dv.jacobian[i]
+    null_age, projector = dv.null_age, dv.null_projector
     if null_age[i] <= 0:
         jjt = J @ J.T
         for r in range(6):
@@ -170,9 +180,9 @@ def command_arm(tw: TwinArrays, i: int, force_n: np.ndarray, torque_nm: np.ndarr
         null_age[i] = NULLSPACE_REFRESH_TICKS
     null_age[i] -= 1
     N = projector[i]
-    qvel, dadr, q_rest = tw.qvel, tw.arm_dadr, tw.q_rest_rad
-    ctrl, act, limit = tw.ctrl, tw.arm_actuator, tw.torque_limit_nm
-    k_ns, d_ns = tw.nullspace_k_nm_per_rad, tw.nullspace_d_nm_s_per_rad
+    qvel, dadr, q_rest = tw.qvel, dv.arm_dadr, dv.q_rest_rad
+    ctrl, act, limit = tw.ctrl, dv.arm_actuator, dv.torque_limit_nm
+    k_ns, d_ns = dv.nullspace_k_nm_per_rad, dv.nullspace_d_nm_s_per_rad
     posture = np.empty(7)
     for c in range(7):
         posture[c] = k_ns * (q_rest[i, c] - joints_rad[i, c]) - d_ns * qvel[dadr[i, c]]
@@ -189,7 +199,8 @@ def command_arm(tw: TwinArrays, i: int, force_n: np.ndarray, torque_nm: np.ndarr
 @jit
 def read_platforms(tw: TwinArrays, x: Sensed) -> None:
     """Both platforms' port read: xi and xi_dot (x, y, pitch, roll, yaw; m, rad)."""
-    qpos, qvel, qadr, dadr = tw.qpos, tw.qvel, tw.platform_qadr, tw.platform_dadr
+    dv = tw.dev[0]
+    qpos, qvel, qadr, dadr = tw.qpos, tw.qvel, dv.platform_qadr, dv.platform_dadr
     xi, xi_dot = x.xi, x.xi_dot
     for i in range(2):
         for r in range(5):
@@ -201,9 +212,10 @@ def read_platforms(tw: TwinArrays, x: Sensed) -> None:
 def command_platform(tw: TwinArrays, i: int, xi: np.ndarray, tau_nm: np.ndarray) -> None:
     """Platform ``i``'s port write: tau_M,c plus the firmware's virtual walls near the joint
     limits (``xi`` (5,) the pose they act on), clipped to the motors' effort limits."""
-    start, stiffness, effort = (tw.platform_wall_start, tw.platform_wall_stiffness,
-                                tw.platform_effort_limit)
-    ctrl, motor = tw.ctrl, tw.platform_motor
+    dv = tw.dev[0]
+    start, stiffness, effort = (dv.platform_wall_start, dv.platform_wall_stiffness,
+                                dv.platform_effort_limit)
+    ctrl, motor = tw.ctrl, dv.platform_motor
     for r in range(5):
         xv = xi[r]
         over = abs(xv) - start[r]
@@ -217,7 +229,8 @@ def command_platform(tw: TwinArrays, i: int, xi: np.ndarray, tau_nm: np.ndarray)
 def apply_feet(tw: TwinArrays, foot: np.ndarray) -> None:
     """The operator's forces (x, y: N) and torques (pitch, roll, yaw: N·m) on the platform
     joints (2, 5); a non-finite value counts as 0 (and is written back as 0)."""
-    ctrl, actuator = tw.ctrl, tw.platform_foot
+    dv = tw.dev[0]
+    ctrl, actuator = tw.ctrl, dv.platform_foot
     for i in range(2):
         for r in range(5):
             if not math.isfinite(foot[i, r]):
@@ -229,7 +242,8 @@ def apply_feet(tw: TwinArrays, foot: np.ndarray) -> None:
 def apply_object_wrench(tw: TwinArrays, wrench: np.ndarray) -> None:
     """The hands' force (N) and torque (N·m) on the object, world frame, at its centre of
     mass; a non-finite value counts as 0."""
-    obj = tw.object_body
+    dv = tw.dev[0]
+    obj = dv.object_body
     if obj >= 0:
         xfrc = tw.xfrc_applied
         for r in range(6):
@@ -243,22 +257,23 @@ def step_physics(tw: TwinArrays) -> None:
     post-constraint pass, the scale) are computed only on the last step, the only one whose
     readings a control tick uses; sensors never act on the dynamics, so the trajectory is the
     same (tested)."""
-    flags, clock = tw.disable_flags, tw.clock_s
+    dv = tw.dev[0]
+    flags = tw.disable_flags
     base = flags[0]
-    n, lazy, dt = tw.substeps, tw.lazy_sensors, tw.physics_dt_s
-    model, data = tw.model_ptr, tw.data_ptr
+    n, lazy, dt = dv.substeps, dv.lazy_sensors, dv.physics_dt_s
+    model, data = dv.model_ptr, dv.data_ptr
     for s in range(n):
         if lazy:
             flags[0] = base if s == n - 1 else base | SENSOR_OFF
         native.mj_step(model, data)
-        clock[0] += dt  # what mj_step does to mjData.time
+        dv.clock_s += dt  # what mj_step does to mjData.time
     flags[0] = base
-    raw = tw.sensordata[tw.scale_adr] / GRAVITY_M_S2
-    display = tw.scale_display_kg
-    display[0] += tw.scale_alpha * (raw - display[0])
+    raw = tw.sensordata[dv.scale_adr] / GRAVITY_M_S2
+    dv.scale_display_kg += dv.scale_alpha * (raw - dv.scale_display_kg)
 
 
 @jit
 def trial_time_s(tw: TwinArrays) -> float:
     """Trial time (s): zero once the F/T bias calibration is done."""
-    return tw.clock_s[0] - tw.t0_s[0]
+    dv = tw.dev[0]
+    return dv.clock_s - dv.t0_s

@@ -46,16 +46,15 @@ from fourarm.sim import log_schema as L
 from fourarm.sim.devices import TwinArrays
 from fourarm.sim.ik import solve_palm_pose
 from fourarm.sim.twin import DigitalTwin
-from fourarm.strategies import SharedControl, StrategyConstants, StrategyState, Telemetry
+from fourarm.strategies import SharedControl, StrategyState, Telemetry
 from fourarm.strategies.shared_control import telemetry
 from fourarm.strategies.state import (
     COORDINATED,
     MODE_NAMES,
     RELEASED,
-    Sensed,
-    TickOutput,
     empty_output,
     empty_sensed,
+    record_array,
 )
 from fourarm.strategies.tick import tick
 
@@ -67,10 +66,10 @@ class LoopState(NamedTuple):
     """The whole state of one closed loop (arrays are updated in place)."""
 
     twin: TwinArrays  # the devices (views of mjData and their own state)
-    k: StrategyConstants
-    s: StrategyState  # the strategy's memory
-    x: Sensed  # this tick's readings
-    out: TickOutput  # this tick's command and telemetry
+    k: np.ndarray  # (1,) StrategyConstants record
+    s: np.ndarray  # (1,) StrategyState record: the strategy's memory
+    x: np.ndarray  # (1,) Sensed record: this tick's readings
+    out: np.ndarray  # (1,) TickOutput record: this tick's command and telemetry
     joints_rad: np.ndarray  # (2, 7) this tick's joint angles
     foot: np.ndarray  # (2, 5) the operator's foot forces of this tick
     hand: np.ndarray  # (6,) the hands' force and torque on the object
@@ -89,7 +88,7 @@ class LoopState(NamedTuple):
 def draw_ft_noise(ls: LoopState, rng: np.random.Generator) -> None:
     """This tick's F/T noise: six standard normals from the twin's stream (only where the
     sensor model has noise)."""
-    if ls.twin.ft_noise_std_n > 0:
+    if ls.twin.dev[0].ft_noise_std_n > 0:
         noise = ls.ft_noise
         for i in range(2):
             for r in range(3):
@@ -100,11 +99,12 @@ def draw_ft_noise(ls: LoopState, rng: np.random.Generator) -> None:
 def write_percept(ls: LoopState) -> None:
     """What the operator perceives now: palms and object (seen), the scale display, the
     platforms (felt) and their motors' torque on the feet, the time and the mode display."""
-    b, tw, x = ls.percept, ls.twin, ls.x
+    b, tw, x = ls.percept, ls.twin, ls.x[0]
     pos, xi, xi_dot = x.palm_position_m, x.xi, x.xi_dot
-    tau_m = ls.out.platform_torque_command
+    tau_m = ls.out[0].platform_torque_command
     xpos, xquat = tw.xpos, tw.xquat
-    obj = tw.object_body
+    dv = tw.dev[0]
+    obj = dv.object_body
     for i in range(2):
         for r in range(3):
             b[P_PALMS + 3 * i + r] = pos[i, r]
@@ -116,20 +116,20 @@ def write_percept(ls: LoopState) -> None:
         b[P_OBJ + r] = xpos[obj, r] if obj >= 0 else np.nan
     for r in range(4):
         b[P_QUAT + r] = xquat[obj, r] if obj >= 0 else (1.0 if r == 0 else 0.0)
-    b[P_SCALE] = tw.scale_display_kg[0]
+    b[P_SCALE] = dv.scale_display_kg
     b[P_T] = devices.trial_time_s(tw)
-    b[P_MODE] = ls.s.mode
+    b[P_MODE] = ls.s[0].mode
 
 
 @jit
 def control_half(ls: LoopState) -> None:
     """Ports read -> strategy tick (or hold) -> joint and platform torques written; then the
     percept. The F/T noise of the tick is ``ls.ft_noise``."""
-    tw, x, out, joints = ls.twin, ls.x, ls.out, ls.joints_rad
+    tw, x, out, joints = ls.twin, ls.x[0], ls.out[0], ls.joints_rad
     for i in range(2):
         devices.read_arm(tw, i, ls.ft_noise[i], x, joints)
     devices.read_platforms(tw, x)
-    tick(ls.k, ls.s, x, ls.control_dt_s, out)
+    tick(ls.k[0], ls.s[0], x, ls.control_dt_s, out)
     force, torque = out.force_control_n, out.torque_control_nm
     for i in range(2):
         devices.command_arm(tw, i, force[i], torque[i], joints)
@@ -147,15 +147,16 @@ def write_log_row(ls: LoopState) -> None:
     if n >= log.shape[0]:
         return
     row = log[n]
-    tw, x, out = ls.twin, ls.x, ls.out
+    tw, x, out = ls.twin, ls.x[0], ls.out[0]
     # leaf arrays bound once: each access through a named tuple costs reference counting
     pos, vel, quat, xi = x.palm_position_m, x.palm_velocity_m_s, x.palm_quat_wxyz, x.xi
     f_meas, f_des = out.force_normal_meas_n, out.force_normal_des_n
     attractor, v_des = out.attractor_m, out.palm_velocity_desired_m_s
     tau_d, tau_m = out.platform_torque_reflected, out.platform_torque_command
     foot, joints, hand = ls.foot, ls.joints_rad, ls.hand
-    obj = tw.object_body
-    mode = ls.s.mode
+    dv = tw.dev[0]
+    obj = dv.object_body
+    mode = ls.s[0].mode
     row[L.T_S] = devices.trial_time_s(tw)
     row[L.GRASPED] = 1.0 if out.grasped else 0.0
     row[L.COORDINATED_FLAG] = 1.0 if (mode == COORDINATED or mode == RELEASED) else 0.0
@@ -166,7 +167,7 @@ def write_log_row(ls: LoopState) -> None:
             row[L.OBJECT_POSITION + r] = xpos[obj, r]
         for r in range(4):
             row[L.OBJECT_QUAT + r] = xquat[obj, r]
-    row[L.SCALE_KG] = tw.scale_display_kg[0]
+    row[L.SCALE_KG] = dv.scale_display_kg
     row[L.SCREWS_DONE] = ls.screws_done[0]
     for r in range(6):
         row[L.HAND_WRENCH + r] = hand[r]
@@ -308,7 +309,8 @@ class ClosedLoop:
         self.tick_count = 0
         self.driver = driver or _per_tick_driver
         self.state = LoopState(
-            twin=tw.arrays, k=self.strategy.constants, s=self.strategy.initial_state(),
+            twin=tw.arrays, k=self.strategy._constants,
+            s=record_array(self.strategy.initial_state()),
             x=empty_sensed(), out=empty_output(), joints_rad=np.zeros((2, 7)),
             foot=np.zeros((2, 5)), hand=np.zeros(6), screws_done=np.zeros(1),
             uses_hands=hasattr(operator, "hands") and tw.has_object, control_dt_s=self.dt,
@@ -324,20 +326,20 @@ class ClosedLoop:
 
     @property
     def strategy_state(self) -> StrategyState:
-        return self.state.s
+        return self.state.s[0]
 
     @property
     def mode(self) -> str:
-        return MODE_NAMES[int(self.state.s.mode)]
+        return MODE_NAMES[int(self.state.s[0].mode)]
 
     @property
     def telemetry(self) -> Telemetry:
         """The current tick's telemetry (built from the loop's state on each access)."""
-        return telemetry(self.state.s, self.state.out)
+        return telemetry(self.state.s[0], self.state.out[0])
 
     @property
     def last_tau_m(self) -> np.ndarray:
-        return self.state.out.platform_torque_command
+        return self.state.out[0].platform_torque_command
 
     def percept(self) -> Percept:
         """What the operator perceives now (after this tick's control half)."""

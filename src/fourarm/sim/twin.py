@@ -18,10 +18,17 @@ import mujoco
 import numpy as np
 
 from fourarm.errors import SimulationError
+from fourarm.jit import as_record
 from fourarm.params.model import Params
 from fourarm.ports import ArmReading, PlatformReading
 from fourarm.sim import devices, native
-from fourarm.sim.devices import GRAVITY_M_S2, PINV_DAMPING, SCALE_DISPLAY_TAU_S, TwinArrays
+from fourarm.sim.devices import (
+    GRAVITY_M_S2,
+    PINV_DAMPING,
+    SCALE_DISPLAY_TAU_S,
+    DeviceState,
+    TwinArrays,
+)
 from fourarm.sim.kinematics import TORQUE_LIMITS_NM
 from fourarm.sim.model import PLATFORM_JOINTS, SIDES, XI_TO_CHAIN, build_mjcf
 from fourarm.strategies.state import empty_sensed
@@ -77,20 +84,19 @@ class SimArm:
     @property
     def sensor_bias(self) -> np.ndarray:
         """The sensor model's constant bias (3,), N (a view: writing it changes the sensor)."""
-        return self.twin.arrays.ft_sensor_bias_n[self.index]
+        return self.twin.device.ft_sensor_bias_n[self.index]
 
     @sensor_bias.setter
     def sensor_bias(self, value) -> None:
-        self.twin.arrays.ft_sensor_bias_n[self.index] = value
+        self.twin.device.ft_sensor_bias_n[self.index] = value
 
     def read(self) -> ArmReading:
         """The port read (advances the F/T filter by one tick)."""
         tw = self.twin
         i = self.index
-        x = empty_sensed()
-        x.palm_force_n[:] = 0.0
+        x = empty_sensed()[0]
         joints = np.zeros((2, 7))
-        devices.read_arm(tw.arrays, i, tw.ft_noise_draw(), x, joints)
+        devices.read_arm(tw.arrays, i, tw.ft_noise_draw()[i], x, joints)
         return ArmReading(tw.time_s, x.palm_position_m[i], x.palm_velocity_m_s[i],
                           x.palm_quat_wxyz[i], x.palm_angvel_rad_s[i], x.palm_force_n[i],
                           joints[i])
@@ -129,7 +135,7 @@ class SimPlatform:
         self.foot = np.array(chain_foot)[list(XI_TO_CHAIN)]
 
     def read(self) -> PlatformReading:
-        x = empty_sensed()
+        x = empty_sensed()[0]
         devices.read_platforms(self.twin.arrays, x)
         return PlatformReading(self.twin.time_s, x.xi[self.index], x.xi_dot[self.index])
 
@@ -172,11 +178,8 @@ class DigitalTwin:
         s, pp = params.sim, params.platform
         limit = np.array(pp.joint_limit, dtype=float)
         arms, plats = self.arms, self.platforms
-        self.arrays = TwinArrays(
-            model_ptr=m._address, data_ptr=d._address, qpos=d.qpos, qvel=d.qvel, ctrl=d.ctrl,
-            site_xpos=d.site_xpos, site_xmat=d.site_xmat, sensordata=d.sensordata, xpos=d.xpos,
-            xquat=d.xquat, xaxis=d.xaxis, xanchor=d.xanchor, xfrc_applied=d.xfrc_applied,
-            disable_flags=flags if flags is not None else np.zeros(1, dtype=np.int32),
+        device = DeviceState(
+            model_ptr=m._address, data_ptr=d._address,
             lazy_sensors=flags is not None, substeps=self.substeps,
             physics_dt_s=float(m.opt.timestep),
             arm_qadr=np.array([a.qadr for a in arms], dtype=np.int64),
@@ -204,13 +207,20 @@ class DigitalTwin:
             platform_wall_stiffness=np.array(pp.wall_stiffness, dtype=float),
             platform_wall_start=limit - np.array(pp.wall_margin, dtype=float),
             object_body=int(self.object_body), scale_adr=int(self.scale_adr),
-            scale_display_kg=np.zeros(1), scale_alpha=dt_c / (SCALE_DISPLAY_TAU_S + dt_c),
-            clock_s=np.array([d.time]), t0_s=np.zeros(1))
+            scale_display_kg=0.0, scale_alpha=dt_c / (SCALE_DISPLAY_TAU_S + dt_c),
+            clock_s=d.time, t0_s=0.0)
+        self.arrays = TwinArrays(
+            qpos=d.qpos, qvel=d.qvel, ctrl=d.ctrl, site_xpos=d.site_xpos, site_xmat=d.site_xmat,
+            sensordata=d.sensordata, xpos=d.xpos, xquat=d.xquat, xaxis=d.xaxis,
+            xanchor=d.xanchor, xfrc_applied=d.xfrc_applied,
+            disable_flags=flags if flags is not None else np.zeros(1, dtype=np.int32),
+            dev=as_record(device))
+        self.device = self.arrays.dev[0]  # the devices' record (fields by attribute)
 
     def ft_noise_draw(self) -> np.ndarray:
         """Standard normals (2, 3) of one tick's F/T noise (zeros, and no draw, without
         noise)."""
-        if self.arrays.ft_noise_std_n > 0:
+        if self.device.ft_noise_std_n > 0:
             return self.rng.standard_normal((2, 3))
         return np.zeros((2, 3))
 
@@ -223,7 +233,7 @@ class DigitalTwin:
         arm = self.arms[side_index]
         self.data.qpos[arm.qadr] = q
         self.data.qvel[arm.dadr] = 0.0
-        self.arrays.q_rest_rad[side_index] = q
+        self.device.q_rest_rad[side_index] = q
 
     def forward(self) -> None:
         mujoco.mj_forward(self.model, self.data)
@@ -239,7 +249,7 @@ class DigitalTwin:
         (J^T W + the same posture term as :func:`devices.command_arm`, projector refreshed
         every 4 ticks), the arithmetic every trial so far began with; the compiled ports would
         move the initial state by rounding and, through contacts, every later sample."""
-        a = self.arrays
+        a = self.device
         m, d = self.model, self.data
         n = self.params.sim.ft_bias_samples
         samples = ([], [])
@@ -277,8 +287,8 @@ class DigitalTwin:
             a.ft_filtered_n[i] = 0.0
             a.null_projector[i] = null_t[i]
             a.null_age[i] = age[i]
-        a.clock_s[0] = d.time
-        a.t0_s[0] = d.time
+        a.clock_s = d.time
+        a.t0_s = d.time
 
     # -- what a camera or the task monitor sees -----------------------------
 
@@ -294,7 +304,7 @@ class DigitalTwin:
 
     def scale_reading_kg(self) -> float:
         """The scale's display: the filtered reading, as a kitchen/lab scale shows it."""
-        return float(self.arrays.scale_display_kg[0])
+        return float(self.device.scale_display_kg)
 
     def apply_object_wrench(self, force_n: np.ndarray, torque_nm: np.ndarray) -> None:
         """The hands' wrench on the object (world frame, at its centre of mass)."""

@@ -17,19 +17,15 @@ import numpy as np
 
 from fourarm.jit import as_record, ensure_fresh_caches, specialized
 from fourarm.params.model import Params
-from fourarm.strategies import arm
 from fourarm.strategies.state import (
-    COORDINATED,
-    MODE_NAMES,
-    RELEASED,
     StrategyState,
     TickOutput,
-    copy_record,
     empty_output,
     empty_sensed,
     initial_state,
+    record_array,
 )
-from fourarm.strategies.tick import tick
+from fourarm.strategies.tick import hold_records, tick_records
 from fourarm.strategies.types import Command, Observation, Telemetry
 
 _OBS_FIELDS = ("palm_position_m", "palm_velocity_m_s", "palm_quat_wxyz", "palm_angvel_rad_s",
@@ -47,7 +43,8 @@ class SharedControl:
         ensure_fresh_caches()
         self.params = params
         self.name = variant or params.strategy
-        self.constants = as_record(constants_for(params, variant))[0]  # one record
+        self._constants = as_record(constants_for(params, variant))  # (1,) record array
+        self.constants = self._constants[0]  # the record (fields by attribute)
         self._tick = None  # the tick specialized to this strategy's argument types
 
     def initial_state(self) -> StrategyState:
@@ -78,51 +75,43 @@ class SharedControl:
         return "non-unit palm_quat_wxyz"
 
     @staticmethod
-    def _sensed(obs: Observation) -> np.record:
-        """The readings of ``obs`` as a :class:`Sensed` record (a missing one as zeros)."""
+    def _sensed(obs: Observation) -> np.ndarray:
+        """The readings of ``obs`` as a one-element :class:`Sensed` record array (a missing
+        reading as zeros)."""
         x = empty_sensed()
         for name in _OBS_FIELDS:
             a = getattr(obs, name)
             if a is not None:
-                x[name] = a
+                x[name][0] = a
         return x
 
     def step(self, state: StrategyState, obs: Observation, dt_s: float):
         """One control tick. Returns (new_state, Command, Telemetry); ``state`` is not
         changed. A missing, non-finite or stale sample holds (zero desired motion, damping
         only) and says why in ``Telemetry.hold_reason``."""
-        new = copy_record(state)
+        new = record_array(state)
         out = empty_output()
         reason = self._missing_or_stale(obs)
         x = self._sensed(obs)
         if reason:
-            arm.hold(self.constants, x, out)
+            hold_records(self._constants, x, out)
         else:
             if self._tick is None:
-                self._tick = specialized(tick, self.constants, new, x, float(dt_s), out)
-            self._tick(self.constants, new, x, float(dt_s), out)
-            if not out.input_valid:
+                self._tick = specialized(tick_records, self._constants, new, x, float(dt_s),
+                                         out)
+            self._tick(self._constants, new, x, float(dt_s), out)
+            if not out[0]["input_valid"]:
                 reason = self._invalid_reason(obs)
-        return new, _command(out), telemetry(new, out, reason)
+        return new[0], _command(out[0]), telemetry(new[0], out[0], reason)
 
 
 def _command(out: TickOutput) -> Command:
-    return Command(out.palm_velocity_desired_m_s, out.palm_angvel_desired_rad_s,
-                   out.force_control_n, out.torque_control_nm, out.platform_torque_reflected,
-                   out.platform_torque_command)
+    return Command(out)
 
 
 def telemetry(state: StrategyState, out: TickOutput, hold_reason: str = "") -> Telemetry:
-    """The tick's telemetry as a Python record (names for the mode, booleans)."""
-    mode = int(state.mode)
-    return Telemetry(
-        mode=MODE_NAMES[mode], grasped=bool(out.grasped),
-        coordinated=mode in (COORDINATED, RELEASED), input_valid=bool(out.input_valid),
-        hold_reason=hold_reason, force_normal_meas_n=out.force_normal_meas_n,
-        force_normal_des_n=out.force_normal_des_n, force_window_mean_n=out.force_window_mean_n,
-        attractor_m=out.attractor_m, palm_normal_desired=out.palm_normal_desired,
-        squeeze_rate_m_s=float(out.squeeze_rate_m_s),
-        self_rotation_rad_s=out.self_rotation_rad_s,
-        distance_norm_m=float(out.distance_norm_m),
-        release_distance_m=float(out.release_distance_m),
-        fetched=(bool(state.fetched[0]), bool(state.fetched[1])))
+    """The tick's telemetry: a view of its output record, with the state's mode and fetched
+    feet."""
+    fetched = state["fetched"]
+    return Telemetry(out, int(state["mode"]), (bool(fetched[0]), bool(fetched[1])),
+                     hold_reason)

@@ -170,9 +170,9 @@ def initial_state(k) -> np.record:
         has_grasped_once=False))[0]
 
 
-def copy_record(r: np.record) -> np.record:
-    """A copy of the record ``r`` in a buffer of its own."""
-    return np.array([r], dtype=r.dtype).view(np.recarray)[0]
+def record_array(r: np.record) -> np.ndarray:
+    """A one-element record array holding a copy of the record ``r``."""
+    return np.array([r], dtype=r.dtype)
 
 
 def mode_name(state) -> str:
@@ -191,10 +191,18 @@ class Sensed(NamedTuple):
     xi_dot: np.ndarray  # (2, 5)
 
 
-def empty_sensed() -> np.record:
-    z = np.zeros
-    return as_record(Sensed(z((2, 3)), z((2, 3)), z((2, 4)), z((2, 3)), z((2, 3)), z((2, 5)),
-                            z((2, 5))))[0]
+_EMPTY_SENSED = None
+
+
+def empty_sensed() -> np.ndarray:
+    """Zero readings: a fresh one-element record array (compiled code takes ``[0]``; passing
+    a record array from Python costs ~0.5 µs, a bare ``numpy.record`` ~7 µs)."""
+    global _EMPTY_SENSED
+    if _EMPTY_SENSED is None:
+        z = np.zeros
+        _EMPTY_SENSED = as_record(Sensed(z((2, 3)), z((2, 3)), z((2, 4)), z((2, 3)), z((2, 3)),
+                                         z((2, 5)), z((2, 5)))).dtype
+    return np.zeros(1, dtype=_EMPTY_SENSED)
 
 
 class TickOutput(NamedTuple):
@@ -223,11 +231,12 @@ class TickOutput(NamedTuple):
 _EMPTY_OUTPUT = None
 
 
-def empty_output() -> np.record:
+def empty_output() -> np.ndarray:
+    """A fresh one-element output record array."""
     global _EMPTY_OUTPUT
     if _EMPTY_OUTPUT is None:
         z = np.zeros
         _EMPTY_OUTPUT = as_record(TickOutput(
             z((2, 3)), z((2, 3)), z((2, 3)), z((2, 3)), z((2, 5)), z((2, 5)), z(2), z(2), z(2),
-            z((2, 3)), z((2, 3)), z(2), 0.0, 0.0, 0.0, False, True))
-    return _EMPTY_OUTPUT.copy()[0]
+            z((2, 3)), z((2, 3)), z(2), 0.0, 0.0, 0.0, False, True)).dtype
+    return np.zeros(1, dtype=_EMPTY_OUTPUT)

@@ -51,6 +51,20 @@ def inputs_valid(x: Sensed, dt_s: float) -> bool:
 
 
 @jit
+def tick_records(k: np.ndarray, s: np.ndarray, x: np.ndarray, dt_s: float,
+                 out: np.ndarray) -> None:
+    """:func:`tick` on one-element record arrays (the cheap way to pass records from
+    Python)."""
+    tick(k[0], s[0], x[0], dt_s, out[0])
+
+
+@jit
+def hold_records(k: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
+    """:func:`fourarm.strategies.arm.hold` on one-element record arrays."""
+    arm.hold(k[0], x[0], out[0])
+
+
+@jit
 def tick(k: StrategyConstants, s: StrategyState, x: Sensed, dt_s: float,
          out: TickOutput) -> None:
     """One tick: updates the state ``s`` in place and writes ``out``. On a non-finite reading

@@ -33,34 +33,83 @@ class Observation:
     sample_t_s: np.ndarray | None = None  # (4,)
 
 
-@dataclass(frozen=True)
-class Command:
-    """What the strategy asks of the robots and the platforms."""
+class _RecordView:
+    """Read-only named access to the fields of a tick's output record (no copies: a view is
+    built in a fraction of a microsecond, each field is read when asked for)."""
 
-    palm_velocity_desired_m_s: np.ndarray  # (2, 3) xdot_d after saturation
-    palm_angvel_desired_rad_s: np.ndarray  # (2, 3) omega_d
-    force_control_n: np.ndarray  # (2, 3) F_R,c of eq. 3
-    torque_control_nm: np.ndarray  # (2, 3) T_R,c of eq. 4
-    platform_torque_reflected: np.ndarray  # (2, 5) tau_d (eqs. 9, 13, 22, 23, 25), clipped
-    platform_torque_command: np.ndarray  # (2, 5) tau_M,c of eq. 6, within the effort limits
+    __slots__ = ("_out",)
+
+    def __init__(self, out: np.record):
+        self._out = out
+
+    def __repr__(self) -> str:
+        names = ", ".join(f"{n}={getattr(self, n)!r}" for n in self.FIELDS)
+        return f"{type(self).__name__}({names})"
 
 
-@dataclass(frozen=True)
-class Telemetry:
-    """Everything a plot, a log or the task monitor needs about the tick."""
+def _field(name: str, doc: str, kind=None):
+    if kind is None:
+        return property(lambda self: self._out[name], doc=doc)
+    return property(lambda self: kind(self._out[name]), doc=doc)
 
-    mode: str
-    grasped: bool
-    coordinated: bool
-    input_valid: bool
-    hold_reason: str
-    force_normal_meas_n: np.ndarray  # (2,) -F_R,m . z_o, positive when pressing
-    force_normal_des_n: np.ndarray  # (2,) F_d of eqs. 11 / 20 (0 without force assistance)
-    force_window_mean_n: np.ndarray  # (2,) mu_F of eq. 12
-    attractor_m: np.ndarray  # (2, 3) x_d^i (eq. 8, or x_d^C -/+ x_d^D / 2 when coordinated)
-    palm_normal_desired: np.ndarray  # (2, 3) z_o,d^i
-    squeeze_rate_m_s: float  # xdot_h
-    self_rotation_rad_s: np.ndarray  # (2,) omega_h^i (coordinated: omega_h on both)
-    distance_norm_m: float  # ||x^D||
-    release_distance_m: float  # epsilon_D (nan before the first grasp)
-    fetched: tuple  # (bool, bool)
+
+class Command(_RecordView):
+    """What the strategy asks of the robots and the platforms (a view of the tick's output)."""
+
+    FIELDS = ("palm_velocity_desired_m_s", "palm_angvel_desired_rad_s", "force_control_n",
+              "torque_control_nm", "platform_torque_reflected", "platform_torque_command")
+    palm_velocity_desired_m_s = _field("palm_velocity_desired_m_s",
+                                       "(2, 3) xdot_d after saturation (m/s)")
+    palm_angvel_desired_rad_s = _field("palm_angvel_desired_rad_s", "(2, 3) omega_d (rad/s)")
+    force_control_n = _field("force_control_n", "(2, 3) F_R,c of eq. 3 (N)")
+    torque_control_nm = _field("torque_control_nm", "(2, 3) T_R,c of eq. 4 (N·m)")
+    platform_torque_reflected = _field(
+        "platform_torque_reflected", "(2, 5) tau_d (eqs. 9, 13, 22, 23, 25), clipped")
+    platform_torque_command = _field(
+        "platform_torque_command", "(2, 5) tau_M,c of eq. 6, within the effort limits")
+
+
+class Telemetry(_RecordView):
+    """Everything a plot, a log or the task monitor needs about the tick (a view of the
+    tick's output, with the mode and fetched feet of the state after it)."""
+
+    __slots__ = ("_mode", "_fetched", "hold_reason")
+    FIELDS = ("mode", "grasped", "coordinated", "input_valid", "hold_reason",
+              "force_normal_meas_n", "force_normal_des_n", "force_window_mean_n",
+              "attractor_m", "palm_normal_desired", "squeeze_rate_m_s", "self_rotation_rad_s",
+              "distance_norm_m", "release_distance_m", "fetched")
+
+    def __init__(self, out: np.record, mode: int, fetched: tuple, hold_reason: str = ""):
+        super().__init__(out)
+        self._mode = mode
+        self._fetched = fetched
+        self.hold_reason = hold_reason  # why the tick held ('' when it did not)
+
+    @property
+    def mode(self) -> str:
+        """individual, coordinated, released or fetching (Figure 4)."""
+        return ("individual", "coordinated", "released", "fetching")[self._mode]
+
+    @property
+    def coordinated(self) -> bool:
+        """The robots coordinate (modes coordinated and released)."""
+        return self._mode in (1, 2)
+
+    @property
+    def fetched(self) -> tuple:
+        """(bool, bool): each foot has fetched its robot (Figure 4)."""
+        return self._fetched
+
+    grasped = _field("grasped", "eq. 12", bool)
+    input_valid = _field("input_valid", "False when the tick held on a bad sample", bool)
+    force_normal_meas_n = _field("force_normal_meas_n",
+                                 "(2,) -F_R,m . z_o, positive when pressing (N)")
+    force_normal_des_n = _field("force_normal_des_n", "(2,) F_d of eqs. 11 / 20 (N)")
+    force_window_mean_n = _field("force_window_mean_n", "(2,) mu_F of eq. 12 (N)")
+    attractor_m = _field("attractor_m", "(2, 3) x_d^i (eq. 8; coordinated x_d^C -/+ x_d^D/2)")
+    palm_normal_desired = _field("palm_normal_desired", "(2, 3) z_o,d^i")
+    squeeze_rate_m_s = _field("squeeze_rate_m_s", "xdot_h", float)
+    self_rotation_rad_s = _field("self_rotation_rad_s", "(2,) omega_h^i")
+    distance_norm_m = _field("distance_norm_m", "||x^D||", float)
+    release_distance_m = _field("release_distance_m", "epsilon_D (nan before the first grasp)",
+                                float)
