@@ -8,7 +8,6 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -16,9 +15,7 @@ from fourarm import __version__
 from fourarm.errors import SimulationError
 from fourarm.params import params_to_toml
 from fourarm.sim import log_schema
-
-if TYPE_CHECKING:
-    from fourarm.trial.run import TrialResult
+from fourarm.trial.result import TrialResult
 
 
 def atomic_write(path: Path, write) -> None:

@@ -11,7 +11,6 @@ import json
 import os
 import sys
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 from fourarm.params import STRATEGIES, Params
@@ -21,16 +20,7 @@ from fourarm.task.metrics import trial_metrics
 from fourarm.task.monitor import current_subtask, detect_subtasks, geometry_from_params
 from fourarm.trial.drive import driver_for
 from fourarm.trial.files import VideoWriter, atomic_write, plot_forces, write_parquet
-
-
-@dataclass
-class TrialResult:
-    params: Params
-    seed: int
-    participant: str
-    log: dict
-    metrics: dict
-    wall_s: float
+from fourarm.trial.result import TrialResult
 
 
 def make_operator(name, p: Params, seed: int = 0):
