@@ -6,7 +6,6 @@ import pytest
 
 from fourarm.errors import ConfigError
 from fourarm.operator.motor import (
-    DelayLine,
     ThreeCompartmentFatigue,
     fitts_time,
     minimum_jerk,
@@ -31,10 +30,13 @@ def test_fitts_law():
     assert fitts_time(0.14, 0.02, 0.3, 0.2) == pytest.approx(0.3 + 0.2 * 3.0)
 
 
-def test_delay_line_delays():
-    d = DelayLine(0.1, 0.005)
-    out = [d.push(k) for k in range(60)]
-    assert out[:21] == [0] * 21 and out[21] == 1 and out[59] == 39
+def test_delay_ring_of_the_planner():
+    """A 0.1 s delay at 5 ms: the first value until the ring is full, then 20 pushes late."""
+    from fourarm.operator.planner import _push, _ring_rows
+
+    ring = np.zeros((_ring_rows(0.1, 0.005), 1))
+    out = [ring[_push(ring, n, np.array([float(n)])), 0] for n in range(60)]
+    assert out[:21] == [0.0] * 21 and out[21] == 1.0 and out[59] == 39.0
 
 
 def test_signal_dependent_noise_grows_with_the_command():

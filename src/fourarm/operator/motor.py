@@ -6,7 +6,8 @@ Each is a small model with its source:
   (10 tau^3 - 15 tau^4 + 6 tau^5), tau = t / T; peak speed 1.875 D / T.
 - Fitts' law, Shannon form (MacKenzie 1992): MT = a + b log2(A / W + 1).
 - signal-dependent motor noise (Harris & Wolpert 1998): u' = u (1 + k xi), xi ~ N(0, 1).
-- pure transport delays (visual 100-150 ms, proprioceptive ~60 ms; Cross et al. 2019).
+- pure transport delays (visual 100-150 ms, proprioceptive ~60 ms; Cross et al. 2019): rings
+  in the planner (``fourarm.operator.planner``).
 - three-compartment fatigue (Xia & Frey Law 2008; Frey-Law, Looft & Heitsman 2012): active,
   fatigued and resting fractions of a muscle group's motor units.
 """
@@ -14,7 +15,6 @@ Each is a small model with its source:
 from __future__ import annotations
 
 import math
-from collections import deque
 from typing import NamedTuple
 
 import numpy as np
@@ -22,12 +22,19 @@ import numpy as np
 from fourarm.jit import jit
 
 
+@jit
+def minimum_jerk_fraction(t_s: float, duration_s: float) -> float:
+    """s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5, tau = t / T clamped to [0, 1]: a minimum-jerk
+    move from x0 to xf is at x0 + (xf - x0) s (the planner's moves)."""
+    tau = min(max(t_s / duration_s, 0.0), 1.0)
+    return math.pow(tau, 3.0) * (10 - 15 * tau + 6 * tau * tau)
+
+
 def minimum_jerk(x0, xf, t_s: float, duration_s: float):
     """Position of a minimum-jerk move from x0 to xf at time t (clamped to [0, duration])."""
     if duration_s <= 0:
         return np.asarray(xf, dtype=float)
-    tau = min(max(t_s / duration_s, 0.0), 1.0)
-    s = tau**3 * (10 - 15 * tau + 6 * tau * tau)
+    s = minimum_jerk_fraction(t_s, duration_s)
     return np.asarray(x0, dtype=float) + (np.asarray(xf, dtype=float) - x0) * s
 
 
@@ -36,6 +43,7 @@ def minimum_jerk_peak_speed(distance: float, duration_s: float) -> float:
     return 1.875 * distance / duration_s
 
 
+@jit
 def fitts_time(amplitude: float, width: float, a_s: float, b_s_per_bit: float) -> float:
     """MT = a + b log2(A / W + 1) (s)."""
     return a_s + b_s_per_bit * math.log2(abs(amplitude) / width + 1.0)
@@ -48,18 +56,6 @@ def signal_dependent_noise(u: float, k: float, xi: float, floor: float,
     ``xi``, ``xi_floor`` are standard normal draws (drawn by the caller from the
     participant's stream). Works element-wise on arrays too."""
     return u * (1.0 + k * xi) + floor * xi_floor
-
-
-class DelayLine:
-    """A pure delay of ``delay_s`` on a signal sampled every ``dt_s`` (first value until full)."""
-
-    def __init__(self, delay_s: float, dt_s: float):
-        self.n = max(0, int(round(delay_s / dt_s)))
-        self.buffer: deque = deque(maxlen=self.n + 1)
-
-    def push(self, value):
-        self.buffer.append(value)
-        return self.buffer[0]
 
 
 class FatigueRates(NamedTuple):

@@ -29,6 +29,7 @@ import numpy as np
 
 from fourarm.control.spatial import copy1, copy2, fill1, fill2
 from fourarm.jit import as_record, jit
+from fourarm.operator.motor import fitts_time, minimum_jerk_fraction
 from fourarm.params.geometry import SCALE_HALF_M, SCREW_ANGLES_DEG
 from fourarm.percept import MODE_NAMES, P_MODE, P_PALMS, P_T, P_XI
 
@@ -358,21 +359,13 @@ def _norm3(a0, a1, a2):
 
 
 @jit
-def _mj_fraction(t0, dur, t):
-    """Minimum jerk (Flash & Hogan 1985): s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5 with
-    tau = (t - t0) / dur clamped to [0, 1]; a move from x0 to xf is at x0 + (xf - x0) s."""
-    tau = min(max((t - t0) / dur, 0.0), 1.0)
-    return math.pow(tau, 3.0) * (10 - 15 * tau + 6 * tau * tau)
-
-
-@jit
 def _move_at(move, t, out):
     """Where the move ``move`` (a MOVE row) is at time ``t`` (into ``out`` (3,))."""
     if move[MOVE_DURATION] <= 0:
         for r in range(3):
             out[r] = move[MOVE_XF + r]
         return
-    s = _mj_fraction(move[MOVE_T0], move[MOVE_DURATION], t)
+    s = minimum_jerk_fraction(t - move[MOVE_T0], move[MOVE_DURATION])
     for r in range(3):
         out[r] = move[MOVE_X0 + r] + (move[MOVE_XF + r] - move[MOVE_X0 + r]) * s
 
@@ -395,8 +388,8 @@ def _move_done(move, t):
 def _move_time(k, distance):
     """A move's duration: ``move_time_factor`` Fitts times (MacKenzie 1992) for a target of
     ``fitts_target_width_m``, MT = a + b log2(A / W + 1)."""
-    return (k.fitts_a_s + k.fitts_b_s_per_bit * math.log2(
-        abs(distance) / k.fitts_target_width_m + 1.0)) * k.move_time_factor
+    return fitts_time(distance, k.fitts_target_width_m, k.fitts_a_s,
+                      k.fitts_b_s_per_bit) * k.move_time_factor
 
 
 @jit
@@ -570,7 +563,7 @@ def _do_grasp(s, t, palms, obj, coordinated, mode, felt_l, felt_r, targets):
             dur = move[MOVE_DURATION]
             sp = min(max((t - move[MOVE_T0]) / dur, 0.0), 1.0)
             if sp < 1.0:  # two minimum-jerk halves: x0 -> via -> xf
-                m = _mj_fraction(0.0, 0.5 * dur, (sp % 0.5) * dur)
+                m = minimum_jerk_fraction((sp % 0.5) * dur - 0.0, 0.5 * dur)
                 for r in range(3):
                     a = move[MOVE_X0 + r] if sp < 0.5 else st.via[i, r]
                     b = st.via[i, r] if sp < 0.5 else move[MOVE_XF + r]
