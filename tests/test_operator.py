@@ -100,3 +100,41 @@ def test_fatigue_closed_form_of_one_euler_step():
     da, df, dr = 5 * -0.2 - 0.01 * 0.2, 0.01 * 0.2 - 15 * 0.002 * 0.1, 1.0 + 15 * 0.002 * 0.1
     want = np.array((0.2 + 0.01 * da, 0.1 + 0.01 * df, 0.7 + 0.01 * dr))
     np.testing.assert_allclose((ma, mf, mr), want / want.sum(), rtol=1e-12)
+
+
+def test_tuning_constants_are_parameters_from_toml(tmp_path):
+    """Every tuning constant of the model is a field of ParticipantParams.tuning, validated,
+    settable from TOML, and acts: with moves of one Fitts time instead of two, the palms
+    travel further in the first second of the approach."""
+    import dataclasses
+
+    from fourarm.operator.participant import VirtualParticipant
+    from fourarm.params import load_params
+    from fourarm.sim.loop import ClosedLoop
+    from fourarm.trial.drive import participant_driver
+
+    f = tmp_path / "quick.toml"
+    f.write_text("[tuning]\nmove_time_factor = 1.0\ngrasp_felt_threshold_n = 3.0\n")
+    pp = load_participant(str(f))
+    assert pp.tuning.move_time_factor == 1.0 and pp.tuning.grasp_felt_threshold_n == 3.0
+    assert pp.tuning.squeeze_max_m == ParticipantParams().tuning.squeeze_max_m
+    f.write_text("[tuning]\nmove_time_factor = -1.0\n")
+    with pytest.raises(ConfigError, match="participant.tuning.move_time_factor"):
+        load_participant(str(f))
+    f.write_text("[tuning]\nno_such_constant = 1.0\n")
+    with pytest.raises(ConfigError, match="no_such_constant"):
+        load_participant(str(f))
+    fields = dataclasses.fields(type(pp.tuning))
+    assert len(fields) > 60 and all(fd.metadata["doc"] and fd.metadata["src"] for fd in fields)
+
+    p = load_params(strategy="U+F")
+    travel = {}
+    for factor in (2.0, 1.0):
+        tuned = dataclasses.replace(pp, tuning=dataclasses.replace(pp.tuning,
+                                                                   move_time_factor=factor))
+        loop = ClosedLoop(p, VirtualParticipant(tuned, p, 0), max_time_s=1.2,
+                          driver=participant_driver)
+        loop.run()
+        y = loop.log.column("x_left_y")
+        travel[factor] = abs(y[-1] - y[0])
+    assert travel[1.0] > 1.3 * travel[2.0] > 0.0

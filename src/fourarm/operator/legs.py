@@ -15,7 +15,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from fourarm.jit import jit
+from fourarm.jit import as_record, jit
 from fourarm.operator.motor import FatigueRates, fatigue_step, signal_dependent_noise
 
 RIGHT = 1
@@ -35,19 +35,22 @@ class LegConstants(NamedTuple):
     noise_floor: np.ndarray  # (5,)
     fatigue_rate_per_s: np.ndarray  # (2, 5)
     recovery_rate_per_s: np.ndarray  # (2, 5)
-    fatigue: FatigueRates
+    fatigue_recruitment_per_s: float  # L_D (FatigueRates)
+    fatigue_relaxation_per_s: float  # L_R
+    fatigue_rest_recovery_factor: float  # r
     ankle_damping_cap: float  # N·m·s/rad (pitch, roll, yaw)
     yaw_command_beyond_rad: float  # how far past its range the yaw command may aim
     yaw_stiffening_scale_rad: float  # e-folding angle of the passive stiffening
     yaw_stiffening_nm: float  # its torque scale
 
 
-def leg_constants(pp, dt_s: float) -> LegConstants:
-    """The legs of participant ``pp`` (:class:`ParticipantParams`, its ``tuning``)."""
+def leg_constants(pp, dt_s: float) -> np.ndarray:
+    """The legs of participant ``pp`` (:class:`ParticipantParams`, its ``tuning``): a
+    one-element :class:`LegConstants` record array."""
     tu = pp.tuning
     fa, ra = pp.fatigue_ankle_per_s
     fk, rk = pp.fatigue_hip_knee_per_s
-    return LegConstants(
+    return as_record(LegConstants(
         dt_s=dt_s, stiffness_gain_at_mvc=pp.stiffness_gain_at_mvc,
         yaw_range_rad=math.radians(pp.yaw_range_deg), motor_noise_k=pp.motor_noise_k,
         stiffness_0=np.array(pp.leg_stiffness, dtype=float),
@@ -57,28 +60,30 @@ def leg_constants(pp, dt_s: float) -> LegConstants:
         noise_floor=pp.force_noise_floor_n * np.array(tu.noise_floor_scale, dtype=float),
         fatigue_rate_per_s=np.tile(np.array((fk, fk, fa, fa, fa)) * pp.fatigue_scale, (2, 1)),
         recovery_rate_per_s=np.tile(np.array((rk, rk, ra, ra, ra)), (2, 1)),
-        fatigue=FatigueRates(tu.fatigue_recruitment_per_s, tu.fatigue_relaxation_per_s,
-                             tu.fatigue_rest_recovery_factor),
+        fatigue_recruitment_per_s=tu.fatigue_recruitment_per_s,
+        fatigue_relaxation_per_s=tu.fatigue_relaxation_per_s,
+        fatigue_rest_recovery_factor=tu.fatigue_rest_recovery_factor,
         ankle_damping_cap=tu.ankle_damping_cap,
         yaw_command_beyond_rad=math.radians(tu.yaw_command_beyond_deg),
         yaw_stiffening_scale_rad=math.radians(tu.yaw_stiffening_scale_deg),
-        yaw_stiffening_nm=tu.yaw_stiffening_nm)
+        yaw_stiffening_nm=tu.yaw_stiffening_nm))
 
 
 class LegState(NamedTuple):
-    """What the legs remember (updated in place)."""
+    """What the legs remember (a record, updated in place)."""
 
     activation: np.ndarray  # (2, 5) |tau| / MVC of the last tick
     m_active: np.ndarray  # (2, 5) three-compartment fractions
     m_fatigued: np.ndarray  # (2, 5)
     m_resting: np.ndarray  # (2, 5)
-    effort_integral_s: np.ndarray  # (1,) integrated activation (s)
-    peak_fatigue: np.ndarray  # (1,) largest capacity lost so far (fraction)
+    effort_integral_s: float  # integrated activation (s)
+    peak_fatigue: float  # largest capacity lost so far (fraction)
 
 
-def initial_leg_state() -> LegState:
+def initial_leg_state() -> np.ndarray:
+    """Rested legs: a one-element :class:`LegState` record array."""
     z = np.zeros
-    return LegState(z((2, 5)), z((2, 5)), z((2, 5)), np.ones((2, 5)), z(1), z(1))
+    return as_record(LegState(z((2, 5)), z((2, 5)), z((2, 5)), np.ones((2, 5)), 0.0, 0.0))
 
 
 @jit
@@ -91,7 +96,9 @@ def legs(c: LegConstants, s: LegState, xi: np.ndarray, xi_dot: np.ndarray,
     # leaf arrays bound once: each access through a named tuple costs reference counting
     k0, k_cap, d_time, mvc, floor = (c.stiffness_0, c.stiffness_cap, c.damping_time_s, c.mvc,
                                      c.noise_floor)
-    f_rate, r_rate, rates = c.fatigue_rate_per_s, c.recovery_rate_per_s, c.fatigue
+    f_rate, r_rate = c.fatigue_rate_per_s, c.recovery_rate_per_s
+    rates = FatigueRates(c.fatigue_recruitment_per_s, c.fatigue_relaxation_per_s,
+                         c.fatigue_rest_recovery_factor)
     act, m_a, m_f, m_r = s.activation, s.m_active, s.m_fatigued, s.m_resting
     gain, noise_k = c.stiffness_gain_at_mvc, c.motor_noise_k
     beyond, damping_cap = c.yaw_command_beyond_rad, c.ankle_damping_cap
@@ -132,5 +139,5 @@ def legs(c: LegConstants, s: LegState, xi: np.ndarray, xi_dot: np.ndarray,
     for i in range(2):
         for r in range(5):
             total += act[i, r]
-    s.effort_integral_s[0] += total * c.dt_s
-    s.peak_fatigue[0] = max(s.peak_fatigue[0], 1.0 - min_capacity)
+    s.effort_integral_s += total * c.dt_s
+    s.peak_fatigue = max(s.peak_fatigue, 1.0 - min_capacity)

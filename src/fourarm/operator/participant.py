@@ -30,8 +30,6 @@ import numpy as np
 from fourarm.jit import ensure_fresh_caches, jit
 from fourarm.operator import planner
 from fourarm.operator.legs import (
-    LegConstants,
-    LegState,
     initial_leg_state,
     leg_constants,
     legs,
@@ -48,8 +46,8 @@ class ParticipantModel(NamedTuple):
     """All of one participant the compiled tick needs."""
 
     plan: PlanState  # the planning layer's state (``fourarm.operator.planner``)
-    legs_c: LegConstants
-    legs_s: LegState
+    legs_c: np.ndarray  # (1,) LegConstants record
+    legs_s: np.ndarray  # (1,) LegState record
     plan_every: int  # control ticks per planning update
 
 
@@ -66,7 +64,7 @@ def participant_tick(vp: ParticipantModel, percept: np.ndarray, rng: np.random.G
         planner.plan(plan, percept, rng, leg_rng)
     xi = percept[P_XI:P_XID].reshape((2, 5))
     xi_dot = percept[P_XID:P_XID + 10].reshape((2, 5))
-    legs(vp.legs_c, vp.legs_s, xi, xi_dot, st.xi_eq, plan.leg_noise[k], foot_out)
+    legs(vp.legs_c[0], vp.legs_s[0], xi, xi_dot, st.xi_eq, plan.leg_noise[k], foot_out)
     st.tick += 1
 
 
@@ -128,11 +126,11 @@ class VirtualParticipant:
 
     @property
     def effort_integral(self) -> float:
-        return float(self.model.legs_s.effort_integral_s[0])
+        return float(self.model.legs_s[0].effort_integral_s)
 
     @property
     def peak_fatigue(self) -> float:
-        return float(self.model.legs_s.peak_fatigue[0])
+        return float(self.model.legs_s[0].peak_fatigue)
 
     def workload_proxies(self) -> dict:
         return {"foot_effort_integral_s": self.effort_integral,
