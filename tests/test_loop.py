@@ -206,3 +206,26 @@ def test_uncompiled_is_the_same_code(tmp_path):
     assert np.abs(a["x_left_y"] - a["x_left_y"][0]).max() > 1e-3  # the palms moved
     for k in wa:
         assert wb[k] == pytest.approx(wa[k], rel=1e-9, abs=1e-12)
+
+
+def test_cached_code_is_flushed_when_a_compiled_source_changes(tmp_path):
+    """numba keys a cached function on its own file only; the package's digest of every file
+    with compiled functions flushes all of them when any changes."""
+    from fourarm.jit import ensure_fresh_caches
+
+    pkg, cache = tmp_path / "pkg", tmp_path / "pkg" / "__pycache__"
+    cache.mkdir(parents=True)
+    (pkg / "a.py").write_text("@jit\ndef f(x):\n    return x\n")
+    (pkg / "b.py").write_text("def g():\n    return 1\n")  # no compiled code: not watched
+    for name in ("a.f-1.py311.nbi", "a.f-1.py311.1.nbc"):
+        (cache / name).write_text("cached")
+    assert ensure_fresh_caches(str(pkg), [str(cache)]) is True  # no digest yet: flush
+    assert not list(cache.glob("*.nb?"))
+    (cache / "a.f-1.py311.nbi").write_text("cached again")
+    assert ensure_fresh_caches(str(pkg), [str(cache)]) is False  # unchanged
+    (pkg / "b.py").write_text("def g():\n    return 2\n")
+    assert ensure_fresh_caches(str(pkg), [str(cache)]) is False  # not a compiled source
+    assert (cache / "a.f-1.py311.nbi").exists()
+    (pkg / "a.py").write_text("@jit\ndef f(x):\n    return x + 1\n")
+    assert ensure_fresh_caches(str(pkg), [str(cache)]) is True  # a compiled source changed
+    assert not (cache / "a.f-1.py311.nbi").exists()

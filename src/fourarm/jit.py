@@ -80,7 +80,9 @@ def ensure_fresh_caches(package_dir: str | None = None, cache_dirs=None) -> bool
                              for p in compiled_sources(root)})
         if config.CACHE_DIR:
             cache_dirs.append(config.CACHE_DIR)
-    stamp = os.path.join(root, "__pycache__", STAMP_NAME)
+    stamp_dir = config.CACHE_DIR if (config.CACHE_DIR and package_dir is None) else \
+        os.path.join(root, "__pycache__")
+    stamp = os.path.join(stamp_dir, STAMP_NAME)
     try:
         with open(stamp, encoding="ascii") as f:
             if f.read() == digest.hexdigest():

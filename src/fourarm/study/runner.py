@@ -105,6 +105,9 @@ def run_study(out: Path, n_participants: int = 12, strategies: list[str] | None 
         cfg_path.write_text(json.dumps({**config, "participant_model": MODEL_NAME,
                                         "participant_model_version": MODEL_VERSION},
                                        indent=2) + "\n")
+    from fourarm.jit import ensure_fresh_caches
+
+    ensure_fresh_caches()  # here, once, before the workers load the compiled code
     specs = make_design(n_participants, strategies, seed, training)
     write_design(specs, out / "design.csv")
     for tmp in (out / "trials").glob("*.tmp-*"):

@@ -13,6 +13,7 @@ import sys
 import time
 from pathlib import Path
 
+from fourarm.jit import ensure_fresh_caches
 from fourarm.params import STRATEGIES, Params
 from fourarm.progress import progress_bar
 from fourarm.sim.loop import ClosedLoop
@@ -129,6 +130,7 @@ def run_demo(out: Path, seed: int = 0, max_time_s: float = 300.0, progress: bool
     comparison table on the terminal; each trial's files under out/<strategy>/."""
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
+    ensure_fresh_caches()  # here, once, before the workers load the compiled code
     workers = workers or min(len(STRATEGIES), os.cpu_count() or 1)
     jobs = [(s, str(out), seed, max_time_s) for s in STRATEGIES]
     rows: dict[str, dict] = {}
