@@ -93,7 +93,7 @@ def legs(c: LegConstants, s: LegState, xi: np.ndarray, xi_dot: np.ndarray,
     (2, 5), around the equilibrium command ``xi_eq`` (2, 5); ``noise`` (2, 2, 5) standard
     normals (multiplicative, floor). Updates activation, fatigue and the workload sums."""
     yaw = c.yaw_range_rad
-    # leaf arrays bound once: each access through a named tuple costs reference counting
+    # the fields used, read once
     k0, k_cap, d_time, mvc, floor = (c.stiffness_0, c.stiffness_cap, c.damping_time_s, c.mvc,
                                      c.noise_floor)
     f_rate, r_rate = c.fatigue_rate_per_s, c.recovery_rate_per_s

@@ -148,7 +148,7 @@ def write_log_row(ls: LoopState) -> None:
         return
     row = log[n]
     tw, x, out = ls.twin, ls.x[0], ls.out[0]
-    # leaf arrays bound once: each access through a named tuple costs reference counting
+    # the fields used, read once
     pos, vel, quat, xi = x.palm_position_m, x.palm_velocity_m_s, x.palm_quat_wxyz, x.xi
     f_meas, f_des = out.force_normal_meas_n, out.force_normal_des_n
     attractor, v_des = out.attractor_m, out.palm_velocity_desired_m_s

@@ -18,7 +18,7 @@ def arm_command(k: StrategyConstants, s: StrategyState, x: Sensed, i: int,
     """Arm ``i``: bound the desired velocity (speed limit, minimum height), update the damping
     basis, then F_R,c (eq. 3) and T_R,c with omega_d (eq. 4) into ``out``. The desired palm
     normal is ``out.palm_normal_desired[i]``."""
-    # every field read first: a struct used after a branch costs reference counting
+    # the fields used, read once
     z, z_min, basis_min = x.palm_position_m[i, 2], k.min_height_m, k.damping_basis_min_speed_m_s
     d1, d2, basis, vel = k.d1_n_s_per_m, k.d2_n_s_per_m, s.damping_dir, x.palm_velocity_m_s[i]
     quat, angvel, z_od = x.palm_quat_wxyz[i], x.palm_angvel_rad_s[i], out.palm_normal_desired[i]

@@ -42,7 +42,7 @@ def fetch_cue(k: StrategyConstants, palm_m: np.ndarray, attractor_m: np.ndarray,
     """Eq. 23: Omega_F^C (x^i - x_d^i), bounded by the fetch cue limit: pulls the foot towards
     the pose that commands its robot's current position."""
     lim = k.fetch_cue_limit_n
-    m = k.fetch_map  # leaf arrays bound once (named-tuple access costs reference counting)
+    m = k.fetch_map
     for r in range(5):
         cue = (m[r, 0] * (palm_m[0] - attractor_m[0]) + m[r, 1] * (palm_m[1] - attractor_m[1])
                + m[r, 2] * (palm_m[2] - attractor_m[2]))

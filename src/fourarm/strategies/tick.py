@@ -113,4 +113,4 @@ def tick(k: StrategyConstants, s: StrategyState, x: Sensed, dt_s: float,
     out.squeeze_rate_m_s = squeeze
     out.distance_norm_m = distance_norm
     out.release_distance_m = (modes.release_distance(k, s) if s.has_grasped_once
-                                 else np.nan)
+                              else np.nan)
