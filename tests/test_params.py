@@ -70,3 +70,12 @@ def test_cli_params_json_and_bad_file(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "arm.d1" in err
     assert main(["params", "--config", str(tmp_path / "missing.toml")]) == 2
+
+
+def test_params_describe_lists_every_parameter_with_its_source(capsys):
+    assert main(["params", "--strategy", "C", "--describe"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert "strategy = 'C'  # U, U+F, C or C+F [§2.3]" in lines
+    d1 = [x for x in lines if x.startswith("arm.damping_task_n_s_per_m = 150.0")]
+    assert len(d1) == 1 and "d1 of eq. 3" in d1[0] and "[Appendix B]" in d1[0]
+    assert len(lines) > 60
