@@ -70,14 +70,15 @@ def ensure_fresh_caches(package_dir: str | None = None, cache_dirs=None) -> bool
             return False
         _checked = True
     root = package_dir or os.path.dirname(__file__)
+    sources = compiled_sources(root)
     digest = hashlib.sha256()
-    for path in compiled_sources(root):
+    for path in sources:
         digest.update(os.path.relpath(path, root).encode())
         with open(path, "rb") as f:
             digest.update(f.read())
     if cache_dirs is None:
         cache_dirs = sorted({os.path.join(os.path.dirname(p), "__pycache__")
-                             for p in compiled_sources(root)})
+                             for p in sources})
         if config.CACHE_DIR:
             cache_dirs.append(config.CACHE_DIR)
     stamp_dir = config.CACHE_DIR if (config.CACHE_DIR and package_dir is None) else \

@@ -12,6 +12,7 @@ from typing import NamedTuple, Protocol
 
 import numpy as np
 
+# the modes of Figure 4 as the status display shows them (their codes are the indices)
 MODE_NAMES = ("individual", "coordinated", "released", "fetching")
 
 

@@ -96,7 +96,8 @@ class SimArm:
         i = self.index
         x = empty_sensed()[0]
         joints = np.zeros((2, 7))
-        devices.read_arm(tw.arrays, i, tw.ft_noise_draw()[i], x, joints)
+        noise = tw.rng.standard_normal(3) if tw.device.ft_noise_std_n > 0 else np.zeros(3)
+        devices.read_arm(tw.arrays, i, noise, x, joints)
         return ArmReading(tw.time_s, x.palm_position_m[i], x.palm_velocity_m_s[i],
                           x.palm_quat_wxyz[i], x.palm_angvel_rad_s[i], x.palm_force_n[i],
                           joints[i])
@@ -216,13 +217,6 @@ class DigitalTwin:
             disable_flags=flags if flags is not None else np.zeros(1, dtype=np.int32),
             dev=as_record(device))
         self.device = self.arrays.dev[0]  # the devices' record (fields by attribute)
-
-    def ft_noise_draw(self) -> np.ndarray:
-        """Standard normals (2, 3) of one tick's F/T noise (zeros, and no draw, without
-        noise)."""
-        if self.device.ft_noise_std_n > 0:
-            return self.rng.standard_normal((2, 3))
-        return np.zeros((2, 3))
 
     @property
     def time_s(self) -> float:

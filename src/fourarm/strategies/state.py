@@ -36,11 +36,11 @@ from fourarm.control.telefunction import (
 )
 from fourarm.jit import as_record
 from fourarm.params.model import Params
+from fourarm.percept import MODE_NAMES
 
 LEFT, RIGHT = 0, 1
 # modes of Figure 4 (integers in the compiled tick, names in telemetry and logs)
 INDIVIDUAL, COORDINATED, RELEASED, FETCHING = 0, 1, 2, 3
-MODE_NAMES = ("individual", "coordinated", "released", "fetching")
 MODE_CODES = {name: code for code, name in enumerate(MODE_NAMES)}
 MODES = MODE_NAMES
 

@@ -11,6 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fourarm.strategies.state import COORDINATED, MODE_NAMES, RELEASED
+
 
 @dataclass(frozen=True)
 class Observation:
@@ -88,12 +90,12 @@ class Telemetry(_RecordView):
     @property
     def mode(self) -> str:
         """individual, coordinated, released or fetching (Figure 4)."""
-        return ("individual", "coordinated", "released", "fetching")[self._mode]
+        return MODE_NAMES[self._mode]
 
     @property
     def coordinated(self) -> bool:
         """The robots coordinate (modes coordinated and released)."""
-        return self._mode in (1, 2)
+        return self._mode in (COORDINATED, RELEASED)
 
     @property
     def fetched(self) -> tuple:
