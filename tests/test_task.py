@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from fourarm.task.falls import count_falls
 from fourarm.task.metrics import (
     efficiencies,
     grasp_force_stats,
@@ -12,7 +13,7 @@ from fourarm.task.metrics import (
     success_eq28,
     trial_metrics,
 )
-from fourarm.task.monitor import TaskGeometry, count_falls, detect_subtasks
+from fourarm.task.monitor import TaskGeometry, detect_subtasks, held_from_log
 
 
 def test_efficiency_eq26_and_unreached_subtask_is_zero():
@@ -83,6 +84,10 @@ def test_monitor_all_eight_rules_in_order():
     _set(log, 2100, 3001, grasped=True)  # 6 grasped again (and carried)
     _set(log, 3000, n, obj=(-0.68, 0.2, 0.15))  # 7 released in the final zone
     _set(log, 4000, n, palms=((-0.5, 0.55, 0.2), (-0.5, 0.35, 0.2)))  # 8 robots back
+    g = log["grasped"]  # while grasped the palms are at the faces: the moves are no falls
+    for side, dy in (("left", 0.05), ("right", -0.05)):
+        for ax in "xyz":
+            log[f"x_{side}_{ax}"][g] = log[f"object_{ax}"][g] + (dy if ax == "y" else 0.0)
     d, falls = detect_subtasks(log, GEOM)
     ends = np.cumsum([x for x in d])
     np.testing.assert_allclose(ends, np.array([249, 600, 700, 1249, 1449, 2149, 3050, 4000])
@@ -100,19 +105,103 @@ def test_monitor_subtask_never_reached_stops_the_chain():
     assert m["subtasks_completed"] == 1 and m["efficiency"][1:] == [0.0] * 7
 
 
-def test_forcing_the_grasp_open_in_mid_air_counts_one_fall():
-    t = np.arange(400) * 0.005
-    z = np.full(400, 0.32)
-    g = np.ones(400, bool)
-    g[100:] = False
-    fall_t = t[100:152] - t[100]
-    z[100:152] = 0.32 - 0.5 * 9.81 * fall_t ** 2  # free fall onto the table at 0.15
-    z[152:] = 0.15
-    z = np.maximum(z, 0.15)
-    assert count_falls(t, z, g, 0.3) == 1
-    # a slow placement is no fall
-    z2 = np.linspace(0.32, 0.15, 400)
-    assert count_falls(t, z2, np.zeros(400, bool), 0.3) == 0
-    # two drops, two falls
-    zz = np.concatenate((z, z))
-    assert count_falls(np.arange(800) * 0.005, zz, np.concatenate((g, g)), 0.3) == 2
+class _Scene:
+    """A synthetic log at 200 Hz: the object (upright) and both palms, set piece by piece."""
+
+    def __init__(self, seconds: float):
+        n = int(round(seconds / 0.005))
+        self.t = np.arange(n) * 0.005
+        self.obj = np.tile((-0.65, 0.45, 0.32), (n, 1))
+        self.left = np.tile((-0.65, 0.50, 0.32), (n, 1))  # at the faces (half width 5 cm)
+        self.right = np.tile((-0.65, 0.40, 0.32), (n, 1))
+        self.grasped = np.ones(n, bool)
+
+    def i(self, t_s):
+        return int(round(t_s / 0.005))
+
+    def free_fall(self, t0_s, z_floor, bounce_m=0.0):
+        """The object drops from where it is at t0 onto z_floor (a small bounce optional)."""
+        a, z0 = self.i(t0_s), self.obj[self.i(t0_s), 2]
+        tt = self.t[a:] - self.t[a]
+        z = np.maximum(z0 - 0.5 * 9.81 * tt ** 2, z_floor)
+        if bounce_m:
+            land = np.argmax(z <= z_floor)
+            up = np.arange(40) / 39.0
+            z[land:land + 40] = z_floor + bounce_m * np.sin(np.pi * up)
+        self.obj[a:, 2] = z
+
+    def log(self):
+        log = {"t_s": self.t, "grasped": self.grasped}
+        for name, x in (("object_", self.obj), ("x_left_", self.left), ("x_right_", self.right)):
+            for k, ax in enumerate("xyz"):
+                log[name + ax] = x[:, k]
+        return log
+
+    def falls(self):
+        obj = self.obj
+        return count_falls(self.t, obj, held_from_log(self.log(), obj, [self.left, self.right],
+                                                      GEOM), GEOM.falls)
+
+
+def test_fall_while_the_grasp_flag_is_still_on_counts():
+    sc = _Scene(3.0)
+    sc.free_fall(1.0, 0.17, bounce_m=0.01)  # out of the palms onto the scale, flag on all along
+    assert sc.grasped.all() and sc.falls() == 1
+
+
+def test_slow_slide_out_of_the_palms_is_a_fall_a_caught_slip_is_not():
+    sc = _Scene(12.0)
+    a = sc.i(1.0)
+    sc.obj[a:, 2] = np.maximum(0.32 - 0.02 * (sc.t[a:] - 1.0), 0.17)  # 2 cm/s down to the scale
+    assert sc.falls() == 1
+    caught = _Scene(4.0)
+    caught.obj[caught.i(1.0):, 2] = np.maximum(0.32 - 0.02 * (caught.t[caught.i(1.0):] - 1.0),
+                                               0.30)  # slips 2 cm in the palms, then held
+    assert caught.falls() == 0
+
+
+def test_a_set_down_on_purpose_and_a_release_just_above_are_not_falls():
+    sc = _Scene(6.0)
+    b = sc.i(3.0)
+    z = np.interp(sc.t, [1.0, 3.0], [0.32, 0.17])  # palms lower it onto the scale
+    for x in (sc.obj, sc.left, sc.right):
+        x[:, 2] = z
+    sc.left[b:, 1] += np.linspace(0, 0.06, sc.t.size - b)  # then open
+    sc.right[b:, 1] -= np.linspace(0, 0.06, sc.t.size - b)
+    sc.grasped[b:] = False
+    assert sc.falls() == 0
+    high = _Scene(6.0)
+    z = np.interp(high.t, [1.0, 3.0], [0.32, 0.173])  # let go 3 mm above the scale
+    for x in (high.obj, high.left, high.right):
+        x[:, 2] = z
+    high.left[b:, 1] += 0.05
+    high.right[b:, 1] -= 0.05
+    high.free_fall(3.2, 0.17)
+    assert high.falls() == 0
+
+
+def test_the_object_falling_off_the_table_is_a_fall():
+    sc = _Scene(5.0)
+    sc.obj[:] = (-0.30, 0.45, 0.15)  # resting on the table near its edge (x = -0.25)
+    sc.left[:, 1] += 0.3  # palms far away
+    sc.right[:, 1] -= 0.3
+    a = sc.i(1.0)
+    sc.obj[a:, 0] = np.minimum(-0.30 + 0.1 * (sc.t[a:] - 1.0), -0.15)  # pushed over the edge
+    sc.free_fall(2.0, -0.60)  # onto the floor
+    assert sc.falls() == 1
+
+
+def test_two_drops_in_quick_succession_are_two_falls():
+    sc = _Scene(4.0)
+    sc.free_fall(0.5, 0.17)  # drop 1 onto the scale, at rest from about 0.7 s
+    a, b, c = sc.i(1.2), sc.i(1.5), sc.i(2.0)
+    for x, dy in ((sc.left, 0.05), (sc.right, -0.05)):
+        x[a:, 2] = np.interp(sc.t[a:], [1.2, 1.5], [0.32, 0.17])  # palms come down to it,
+        x[a:, 1] = 0.45 + dy
+    for x in (sc.obj, sc.left, sc.right):  # hold it, lift it
+        x[b:, 2] = np.interp(sc.t[b:], [1.5, 2.0], [0.17, 0.30])
+    sc.free_fall(2.1, 0.17)  # drop 2
+    sc.obj[:c, 2] = np.minimum(sc.obj[:c, 2], 0.32)
+    assert sc.falls() == 2
+
+

@@ -18,8 +18,10 @@ after k - 1 has):
 7. move to the final zone and release: not grasped, object resting in the final zone.
 8. robots back: both palms within ``rest_tol_m`` of their rest positions.
 
-Falls: each time the object, not grasped, moves down faster than ``fall_speed_m_s`` and comes
-to rest more than 2 cm lower (it dropped rather than being placed), counted once per drop.
+Falls, as an observer counts them (:mod:`fourarm.task.falls`): each time the object comes to
+rest, not held between the palms, more than 2 cm lower than where the palms last held it, one
+per drop; the grasp flag is not used (it lags a loss of contact by eq. 12's window). A
+deliberate set-down, where the palms hold the object until it rests, is no fall.
 """
 
 from __future__ import annotations
@@ -27,6 +29,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
+from fourarm.task.falls import FallRule, count_falls, held, object_extents
 
 
 @dataclass(frozen=True)
@@ -40,13 +44,14 @@ class TaskGeometry:
     object_half_z_m: float
     object_mass_kg: float
     rest_palms_m: tuple  # ((x, y, z), (x, y, z))
+    object_half_m: tuple = (0.08, 0.05, 0.05)
     hold_s: float = 0.25
     front_tol_m: float = 0.05
     screw_zone_m: float = 0.10
     screwing_s: float = 40.0
     zone_half_m: tuple = (0.11, 0.07)
     rest_tol_m: float = 0.05
-    fall_speed_m_s: float = 0.3
+    falls: FallRule = FallRule()
 
 
 def geometry_from_params(p) -> TaskGeometry:
@@ -58,7 +63,7 @@ def geometry_from_params(p) -> TaskGeometry:
         scale_top_z_m=s.table_height_m + 2 * SCALE_HALF_M[2],
         scale_half_m=tuple(SCALE_HALF_M[:2]), final_xy_m=tuple(s.final_xy_m),
         table_z_m=s.table_height_m, object_half_z_m=s.object_half_size_m[2],
-        object_mass_kg=s.object_mass_kg,
+        object_mass_kg=s.object_mass_kg, object_half_m=tuple(s.object_half_size_m),
         rest_palms_m=tuple(map(tuple, rest_palm_positions(p))))
 
 
@@ -72,31 +77,6 @@ def _sustained(cond: np.ndarray, start: int, n: int) -> int | None:
     return None
 
 
-def count_falls(t: np.ndarray, z: np.ndarray, grasped: np.ndarray, speed: float,
-                min_drop_m: float = 0.02) -> int:
-    """Drops: the object, not grasped, moving down faster than ``speed`` starts an event; the
-    event ends when it is at rest again (|v_z| < 0.02 m/s for 0.1 s) and counts as one fall if
-    it went down by more than ``min_drop_m`` in all (a placement is slow, a slip that the palms
-    catch at once is short)."""
-    if z.size < 2:
-        return 0
-    dt = np.maximum(np.diff(t), 1e-9)
-    vz = np.diff(z) / dt
-    rest_n = max(1, int(round(0.1 / float(np.median(dt)))))
-    falls, in_event, z_start, still = 0, False, 0.0, 0
-    for i in range(vz.size):
-        if not in_event:
-            if vz[i] < -speed and not grasped[i + 1]:
-                in_event, z_start, still = True, float(z[i]), 0
-        else:
-            still = still + 1 if abs(vz[i]) < 0.02 else 0
-            if still >= rest_n or i == vz.size - 1:
-                if z_start - float(z[i + 1]) > min_drop_m:
-                    falls += 1
-                in_event = False
-    return falls
-
-
 def detect_subtasks(log: dict, g: TaskGeometry) -> tuple[list[float | None], int]:
     """(durations of the 8 sub-tasks, None where not done; number of falls)."""
     t = np.asarray(log["t_s"], dtype=float)
@@ -106,7 +86,7 @@ def detect_subtasks(log: dict, g: TaskGeometry) -> tuple[list[float | None], int
     dt = float(np.median(np.diff(t))) if n > 1 else 0.005
     hold = max(1, int(round(g.hold_s / dt)))
     grasped = np.asarray(log["grasped"], dtype=bool)
-    obj = np.stack([np.asarray(log[f"object_{a}"], dtype=float) for a in "xyz"], axis=1)
+    obj = _xyz(log, "object_")
     front = np.array(g.front_m)
     d_front = np.linalg.norm(obj - front, axis=1)
     on_z = lambda base: np.abs(obj[:, 2] - (base + g.object_half_z_m)) < 0.01  # noqa: E731
@@ -116,8 +96,7 @@ def detect_subtasks(log: dict, g: TaskGeometry) -> tuple[list[float | None], int
     in_final = on_z(g.table_z_m) & in_zone(g.final_xy_m, g.zone_half_m)
     weighed = np.abs(np.asarray(log["scale_kg"], dtype=float) - g.object_mass_kg) \
         < 0.05 * g.object_mass_kg
-    palms = [np.stack([np.asarray(log[f"x_{s}_{a}"], dtype=float) for a in "xyz"], axis=1)
-             for s in ("left", "right")]
+    palms = [_xyz(log, f"x_{side}_") for side in ("left", "right")]
     at_rest = np.ones(n, dtype=bool)
     for k in range(2):
         at_rest &= np.linalg.norm(palms[k] - np.array(g.rest_palms_m[k]), axis=1) < g.rest_tol_m
@@ -157,8 +136,25 @@ def detect_subtasks(log: dict, g: TaskGeometry) -> tuple[list[float | None], int
         else:
             durations.append(float(t[e] - t_prev))
             t_prev = t[e]
-    falls = count_falls(t, obj[:, 2], grasped, g.fall_speed_m_s)
-    return durations, falls
+    return durations, count_falls(t, obj, held_from_log(log, obj, palms, g), g.falls)
+
+
+def _xyz(log: dict, prefix: str) -> np.ndarray:
+    """(n, 3) the log columns ``<prefix>x``, ``<prefix>y``, ``<prefix>z``."""
+    return np.stack([np.asarray(log[f"{prefix}{a}"], dtype=float) for a in "xyz"], axis=1)
+
+
+def held_from_log(log: dict, obj_m: np.ndarray, palms_m: list, g: TaskGeometry) -> np.ndarray:
+    """(n,) bool: the palms ``palms_m`` (left, right: (n, 3)) hold the object ``obj_m``
+    (:func:`fourarm.task.falls.held`); its orientation
+    from ``object_q{w,x,y,z}`` where logged, upright otherwise."""
+    n = obj_m.shape[0]
+    if all(f"object_q{a}" in log for a in "wxyz"):
+        quat = np.stack([np.asarray(log[f"object_q{a}"], dtype=float) for a in "wxyz"], axis=1)
+    else:
+        quat = np.tile((1.0, 0.0, 0.0, 0.0), (n, 1))
+    ext = object_extents(quat, np.asarray(g.object_half_m, dtype=float))
+    return held(obj_m, ext, palms_m[0], palms_m[1], g.falls.contact_gap_m)
 
 
 def current_subtask(durations: list[float | None], t_s: np.ndarray) -> np.ndarray:
