@@ -140,6 +140,8 @@ class PlannerConstants(NamedTuple):
     release_gap_m: float
     lost_gap_m: float
     lost_drop_m: float
+    stall_s: float
+    stall_move_m: float
     weigh_reading_kg: float
     weigh_stable_s: float
     rest_tolerance_m: float
@@ -197,6 +199,13 @@ class PlanMemory(NamedTuple):
     nd_anchor: np.ndarray  # (5,) the other foot's anchor after the switch
     xi_eq: np.ndarray  # (2, 5) the equilibrium command (m, rad), read by the legs
     hand: np.ndarray  # (6,) the hands' force (N) and torque (N·m) on the object
+    opening: bool  # coordinated mapping, object lost or no progress: open with yaw
+    progress_t_s: float  # when progress was last seen
+    progress_obj: np.ndarray  # (3,) where the object was seen then
+    progress_step: int  # the step then
+    progress_screws: int  # the screws done then
+    progress_mode: int  # the mode shown then
+    retries: int  # tries of another way in the current step
     eye_n: int  # pushes into each delay ring so far
     proprio_n: int
     lag_n: int
@@ -299,7 +308,8 @@ def planner_constants(pp, trained, plan_every: int) -> PlannerConstants:
         release_open_rate_m_s=tu.release_open_rate_m_s,
         release_open_delay_s=tu.release_open_delay_s,
         release_open_max_m=tu.release_open_max_m, release_gap_m=tu.release_gap_m,
-        lost_gap_m=tu.lost_gap_m, lost_drop_m=tu.lost_drop_m,
+        lost_gap_m=tu.lost_gap_m, lost_drop_m=tu.lost_drop_m, stall_s=tu.stall_s,
+        stall_move_m=tu.stall_move_m,
         weigh_reading_kg=tu.weigh_reading_kg, weigh_stable_s=tu.weigh_stable_s,
         rest_tolerance_m=tu.rest_tolerance_m,
         coordinated_gain_per_skill=tu.coordinated_gain_per_skill,
@@ -328,7 +338,9 @@ def new_plan_state(pp, trained, plan_every: int, max_plans: int) -> PlanState:
         has_palm_moves=False, palm_moves=z((2, MOVE_SIZE)), has_final_goal=False,
         final_goal=z(3), anchor=z(3), via=z((2, 3)), correction=z((2, 3)), vis_err=z((3, 3)),
         has_centre=False, centre_xi=z(5), centre_xi0=z(5), palms_centre0=z(3),
-        has_nd_anchor=False, nd_anchor=z(5), xi_eq=z((2, 5)), hand=z(6), eye_n=0,
+        has_nd_anchor=False, nd_anchor=z(5), xi_eq=z((2, 5)), hand=z(6), opening=False,
+        progress_t_s=0.0, progress_obj=z(3), progress_step=0, progress_screws=0,
+        progress_mode=M_INDIVIDUAL, retries=0, eye_n=0,
         proprio_n=0, lag_n=0, slip_n=0)
     return PlanState(
         k=as_record(k), m=as_record(memory), steps=steps,
@@ -427,6 +439,8 @@ def _advance(s, t):
     st.has_palm_moves = False
     st.stable_s = 0.0
     st.contact_s = 0.0
+    st.retries = 0
+    st.opening = False
     if st.step >= st.n_steps:
         st.done = True
 
@@ -525,10 +539,31 @@ def _update_slip(s, palms, obj):
 @jit
 def _do_grasp(s, t, palms, obj, coordinated, mode, felt_l, felt_r, targets):
     """Approach around the object, touch both faces, then squeeze until the grasp is felt
-    (individual mapping: both feet pushed outward) or shown (coordinated)."""
+    (individual mapping: both feet pushed outward) or shown (coordinated). Under the
+    coordinated mapping (after a lost grasp: coordinated or released shown), close with yaw
+    while the object is still seen between the palms; once it is seen out of them (or no
+    progress is made) open with yaw until the display shows fetching, fetch, and approach
+    again from where it now lies. Returns True while opening with yaw."""
     st = s.m[0]
     k = s.k[0]
     dt, h1 = k.dt_s, k.half_size_m[1]
+    if coordinated:
+        st.has_palm_moves = False  # the next approach is planned afresh from what is seen
+        copy2(targets, palms)
+        if st.opening or _lost(s, palms, obj):
+            st.opening = True
+            return True
+        if mode == M_RELEASED:
+            st.squeeze_yaw_rad = min(st.squeeze_yaw_rad + k.released_close_rate_rad_s * dt,
+                                     k.squeeze_yaw_max_rad)
+        else:  # coordinated shown, the object between the palms: grasped
+            _advance(s, t)
+        return False
+    st.opening = False
+    if mode == M_FETCHING:  # the robots wait for the feet (eq. 8 attractors on the palms)
+        st.has_palm_moves = False
+        copy2(targets, palms)
+        return False
     pre = np.empty((2, 3))
     for r in range(3):
         pre[0, r] = obj[r]
@@ -548,11 +583,6 @@ def _do_grasp(s, t, palms, obj, coordinated, mode, felt_l, felt_r, targets):
         st.has_palm_moves = True
         st.stage = S_APPROACH
         st.squeeze_m = max(st.squeeze_m, k.grasp_squeeze_start_m)
-    if mode == M_RELEASED and k.coordinates_after_grasp:
-        st.squeeze_yaw_rad = min(st.squeeze_yaw_rad + k.released_close_rate_rad_s * dt,
-                                   k.squeeze_yaw_max_rad)
-        copy2(targets, palms)
-        return
     if st.stage == S_APPROACH:
         if _move_done(st.palm_moves[0], t) and _move_done(st.palm_moves[1], t):
             st.stage, st.stage_t0_s = S_TOUCH, t
@@ -571,7 +601,7 @@ def _do_grasp(s, t, palms, obj, coordinated, mode, felt_l, felt_r, targets):
             else:
                 for r in range(3):
                     targets[i, r] = move[MOVE_XF + r]
-        return
+        return False
     gl, gr = _gaps(s, palms, obj)
     if st.stage == S_TOUCH:
         if (gl < k.grasp_touch_gap_m and gr < k.grasp_touch_gap_m) or \
@@ -583,15 +613,15 @@ def _do_grasp(s, t, palms, obj, coordinated, mode, felt_l, felt_r, targets):
             targets[1, r] = st.anchor[r]
         targets[0, 1] = st.anchor[1] + g
         targets[1, 1] = st.anchor[1] - g
-        return
+        return False
     _grip_targets(s, st.anchor, targets)
     if felt_l > k.grasp_felt_threshold_n and felt_r > k.grasp_felt_threshold_n:
         st.contact_s = st.contact_s + dt
-    if (st.contact_s > k.grasp_felt_duration_s and not k.coordinates_after_grasp) or \
-            coordinated:
+    if st.contact_s > k.grasp_felt_duration_s and not k.coordinates_after_grasp:
         _advance(s, t)
     elif t - st.stage_t0_s > k.grasp_squeeze_wait_s:
         st.squeeze_m = min(st.squeeze_m + k.grasp_squeeze_rate_m_s * dt, k.squeeze_max_m)
+    return False
 
 
 @jit
@@ -721,6 +751,52 @@ def _do_release(s, t, palms, obj, mode, targets):
     return False
 
 
+@jit
+def _no_progress(s, t, obj, mode):
+    """True when no progress has been seen for ``stall_s``: progress is a step or a screw
+    done, a change of the mode shown, the object seen to move more than ``stall_move_m``, the
+    hands at work on a screw, or a reaction time running."""
+    st = s.m[0]
+    k = s.k[0]
+    po = st.progress_obj
+    if st.step != st.progress_step or st.screws_done != st.progress_screws or \
+            mode != st.progress_mode or st.screw_left_s > 0 or t < st.wait_until_s or \
+            st.done or _norm3(obj[0] - po[0], obj[1] - po[1], obj[2] - po[2]) > k.stall_move_m:
+        st.progress_t_s = t
+        copy1(po, obj)
+        st.progress_step, st.progress_screws, st.progress_mode = st.step, st.screws_done, mode
+        return False
+    return t - st.progress_t_s > k.stall_s
+
+
+@jit
+def _try_another_way(s, t, obj, coordinated):
+    """No progress in a grasp: release coordination (open with yaw) or open and approach
+    again. In a carry: first plan the move afresh from where the object is; the next time,
+    if the object rests on a support, put it down and grasp it again."""
+    st = s.m[0]
+    k = s.k[0]
+    st.progress_t_s = t
+    st.retries += 1
+    kind = _current(s)[0]
+    if kind == K_GRASP:
+        if coordinated:
+            st.opening = True
+        else:
+            st.has_palm_moves = False
+            st.squeeze_m = k.grasp_squeeze_start_m
+            st.contact_s = 0.0
+    elif kind == K_CARRY:
+        fill2(st.correction, 0.0)
+        st.has_obj_move = False
+        st.has_final_goal = False
+        supported = obj[2] < k.scale_top_m + k.half_size_m[2] + k.carry_support_margin_m
+        if st.retries % 2 == 0 and supported:
+            _insert_step(s, K_GRASP, G_HERE)
+            st.has_palm_moves = False
+            st.opening = coordinated
+
+
 # ------------------------------------------------------------------ the feet
 
 
@@ -770,7 +846,9 @@ def _coordinated_feet(s, t, palms, obj, roll_rate, open_grasp, pro):
     for r in range(3):
         centre[r] = (palms[0, r] + palms[1, r]) / 2
     err = np.empty(3)
-    if _current(s)[0] == K_GRASP:  # (re)grasp while coordinated: palms around the object
+    if st.opening:  # opening after a lost grasp: the centre stays where it is
+        fill1(err, 0.0)
+    elif _current(s)[0] == K_GRASP:  # (re)grasp while coordinated: palms around the object
         for r in range(3):
             err[r] = obj[r] - centre[r]
         err[2] = max(obj[2], k.min_z_m) - centre[2]
@@ -924,10 +1002,14 @@ def plan(s: PlanState, percept: np.ndarray, rng: np.random.Generator,
         st.last_mode = mode
     coordinated = (mode == M_COORDINATED or mode == M_RELEASED) and k.coordinates_after_grasp
     _update_slip(s, palms, obj)
-    if mode == M_RELEASED and _current(s)[0] != K_RELEASE:
-        # the display shows the grasp lost while I meant to hold it: close with yaw
+    if mode == M_RELEASED and _current(s)[0] != K_RELEASE and not st.opening and \
+            not _lost(s, palms, obj):
+        # the display shows the grasp lost while I meant to hold it, and I still see it
+        # between the palms: close with yaw
         st.squeeze_yaw_rad = min(st.squeeze_yaw_rad + k.released_alarm_rate_rad_s * dt,
                                    k.squeeze_yaw_max_rad)
+    if _no_progress(s, t, obj, mode):
+        _try_another_way(s, t, obj, coordinated)
     kind, goal = _current(s)
     fill1(st.hand, 0.0)
     roll_rate = 0.0
@@ -938,7 +1020,7 @@ def plan(s: PlanState, percept: np.ndarray, rng: np.random.Generator,
     elif kind == K_GRASP:
         felt_l = -s.proprio[pro, FELT_TAU_LEFT_X]  # outward push on each foot
         felt_r = s.proprio[pro, FELT_TAU_RIGHT_X]
-        _do_grasp(s, t, palms, obj, coordinated, mode, felt_l, felt_r, targets)
+        open_grasp = _do_grasp(s, t, palms, obj, coordinated, mode, felt_l, felt_r, targets)
     elif kind == K_CARRY:
         _do_carry(s, t, palms, obj, goal, targets)
     elif kind == K_SCREWS:

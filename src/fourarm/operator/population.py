@@ -18,7 +18,7 @@ from fourarm.params.fields import _f
 from fourarm.params.io import _build
 
 MODEL_NAME = "fourarm-vp"
-MODEL_VERSION = "1.1"
+MODEL_VERSION = "1.2"
 
 
 OURS = "ours, chosen so that the default participant does the 4A task as a trained person " \
@@ -142,6 +142,14 @@ class ParticipantTuning:
                            doc="seen gap on one side: the object is no longer held", src=OURS)
     lost_drop_m: float = _f(0.06, lo=0.0, hi=0.5,
                             doc="the object this far below the palms: no longer held", src=OURS)
+    # noticing no progress (v1.2)
+    stall_s: float = _f(
+        8.0, lo=0.5, hi=300.0, doc="no progress this long (no step or screw done, no mode "
+        "change, the object seen to move less than stall_move_m): try another way",
+        src="ours, chosen so that a person's patience outlasts a slow careful move (the "
+        "longest Fitts move is ~3 s) but not a hopeless one")
+    stall_move_m: float = _f(0.02, lo=0.0, hi=0.5,
+                             doc="the seen object moving this far counts as progress", src=OURS)
     weigh_reading_kg: float = _f(0.1, lo=0.0, hi=10.0,
                                  doc="a scale reading above this counts as weighing", src=OURS)
     weigh_stable_s: float = _f(1.0, lo=0.0, hi=30.0, doc="reading the scale this long",

@@ -76,3 +76,17 @@ class SimParams:
         (2.0, 2.0, 0.05, 0.05, 0.05), lo=0.0, hi=100.0, length=5,
         doc="platform viscous friction (N·s/m, N·m·s/rad)", src=OURS)
     seed_noise: bool = _f(True, doc="draw sensor noise from the trial seed", src=OURS)
+    # a disturbance on the object (fault injection: a hand that pulls the object out of the
+    # palms, a bump); none by default
+    disturbance_force_n: tuple = _f(
+        (0.0, 0.0, 0.0), lo=-1000.0, hi=1000.0, length=3,
+        doc="external force on the object's centre (world frame) while the disturbance acts",
+        src=OURS)
+    disturbance_start_s: float = _f(0.0, lo=0.0, hi=1e4,
+                                    doc="the disturbance acts from this trial time on ...",
+                                    src=OURS)
+    disturbance_min_height_m: float = _f(
+        0.0, lo=0.0, hi=2.0, doc="... once the object's centre is also this high above its "
+        "start (0: from the start time; > 0: 'in mid-carry')", src=OURS)
+    disturbance_duration_s: float = _f(0.0, lo=0.0, hi=1e4, doc="... for this long (0: none)",
+                                       src=OURS)

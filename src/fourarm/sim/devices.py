@@ -71,6 +71,11 @@ class DeviceState(NamedTuple):
     scale_alpha: float  # display filter per tick
     clock_s: float  # state: mjData.time, tracked as mj_step advances it
     t0_s: float  # mjData.time at the end of the F/T calibration (trial time 0)
+    disturbance_n: np.ndarray  # (3,) the injected force on the object (world), if any
+    disturbance_start_s: float  # it may begin at this trial time ...
+    disturbance_trigger_z_m: float  # ... once the object's centre is above this height
+    disturbance_duration_s: float  # ... and lasts this long (0: none)
+    disturbance_t0_s: float  # state: when it began (NaN: not yet)
 
 
 class TwinArrays(NamedTuple):
@@ -241,13 +246,22 @@ def apply_feet(tw: TwinArrays, foot: np.ndarray) -> None:
 @jit
 def apply_object_wrench(tw: TwinArrays, wrench: np.ndarray) -> None:
     """The hands' force (N) and torque (N·m) on the object, world frame, at its centre of
-    mass; a non-finite value counts as 0."""
+    mass; a non-finite value counts as 0. The injected disturbance (``sim.disturbance_*``)
+    adds its force while it acts."""
     dv = tw.dev[0]
     obj = dv.object_body
     if obj >= 0:
         xfrc = tw.xfrc_applied
         for r in range(6):
             xfrc[obj, r] = wrench[r] if math.isfinite(wrench[r]) else 0.0
+        if dv.disturbance_duration_s > 0:
+            t = trial_time_s(tw)
+            if math.isnan(dv.disturbance_t0_s) and t >= dv.disturbance_start_s and \
+                    tw.xpos[obj, 2] > dv.disturbance_trigger_z_m:
+                dv.disturbance_t0_s = t
+            if t - dv.disturbance_t0_s < dv.disturbance_duration_s:  # False while NaN
+                for r in range(3):
+                    xfrc[obj, r] += dv.disturbance_n[r]
 
 
 @jit

@@ -209,8 +209,7 @@ def physics_half(ls: LoopState) -> None:
     """The operator's feet and hands applied (NaN -> 0), the log row, the physics."""
     tw = ls.twin
     devices.apply_feet(tw, ls.foot)
-    if ls.uses_hands:
-        devices.apply_object_wrench(tw, ls.hand)
+    devices.apply_object_wrench(tw, ls.hand)  # zero without hands, plus any disturbance
     write_log_row(ls)
     devices.step_physics(tw)
 

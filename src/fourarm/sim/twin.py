@@ -209,7 +209,13 @@ class DigitalTwin:
             platform_wall_start=limit - np.array(pp.wall_margin, dtype=float),
             object_body=int(self.object_body), scale_adr=int(self.scale_adr),
             scale_display_kg=0.0, scale_alpha=dt_c / (SCALE_DISPLAY_TAU_S + dt_c),
-            clock_s=d.time, t0_s=0.0)
+            clock_s=d.time, t0_s=0.0,
+            disturbance_n=np.array(s.disturbance_force_n, dtype=float),
+            disturbance_start_s=s.disturbance_start_s,
+            disturbance_trigger_z_m=(  # above the object's start height (resting on the table)
+                s.table_height_m + s.object_half_size_m[2] + s.disturbance_min_height_m
+                if s.disturbance_min_height_m > 0 else -np.inf),
+            disturbance_duration_s=s.disturbance_duration_s, disturbance_t0_s=np.nan)
         self.arrays = TwinArrays(
             qpos=d.qpos, qvel=d.qvel, ctrl=d.ctrl, site_xpos=d.site_xpos, site_xmat=d.site_xmat,
             sensordata=d.sensordata, xpos=d.xpos, xquat=d.xquat, xaxis=d.xaxis,
