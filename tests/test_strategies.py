@@ -277,6 +277,46 @@ def test_coordinated_dynamics_closed_form():
     np.testing.assert_allclose(tel.force_normal_des_n, 0.0)
 
 
+@pytest.mark.parametrize("latch, expected", [("projected", (0.0, -0.1, 0.0)),
+                                             ("measured", (0.01, -0.1, -0.015))])
+def test_eq19_distance_latched_at_the_grasp_projected_or_as_measured(latch, expected):
+    """x_0^D = P x^D (lab code, default) or x^D as measured (coordination.distance_latch),
+    with the palms offset across the grasp axis (x^D = x^R - x^L)."""
+    p = load_params(strategy="C")
+    p = dataclasses.replace(p, coordination=dataclasses.replace(p.coordination,
+                                                                distance_latch=latch))
+    sc = SharedControl(p)
+    xl, xr = (-0.5, 0.5, 0.215), (-0.49, 0.4, 0.2)
+    fl, fr = feet_for(xl, xr, p)
+    state, out = run(sc, [make_obs(f_left=30, f_right=30, x_left=xl, x_right=xr,
+                                   xi_left=fl, xi_right=fr)] * 10)
+    assert out[-1][1].mode == "coordinated"
+    np.testing.assert_allclose(state.distance_latched_m, expected, atol=1e-12)
+
+
+def test_uf_speed_clip_after_the_force_term_scales_the_assisted_force():
+    """Lab code order (docs/readings.md, speed clip): the per-arm speed clip acts on the sum
+    of the attractor term (eq. 7) and the force term (eq. 10, F_T / d1 along the normal). An
+    attractor term of 0.5 m/s at right angles to the normal scales the whole command by
+    0.3 / |(0.5, 0.2)|, so the assisted force (d1 times the normal speed, palm at rest, d1 = d2)
+    drops from F_T to 0.557 F_T."""
+    p = load_params(strategy="U+F")
+    sc = SharedControl(p)
+    xl, xr = np.array((-0.5, 0.5, 0.2)), np.array((-0.5, 0.4, 0.2))
+    d1, f_t = p.arm.damping_task_n_s_per_m, p.grasp.target_force_uncoordinated_n
+    normal_force = []
+    for ahead in (0.0, 0.5 / p.arm.attractor_gain_per_s[0]):  # 0 or 0.5 m/s along +x
+        fl, fr = feet_for(xl + (ahead, 0, 0), xr + (ahead, 0, 0), p)
+        _, out = run(sc, [make_obs(f_left=30, f_right=30, x_left=xl, x_right=xr,
+                                   xi_left=fl, xi_right=fr)] * 12)
+        cmd = out[-1][0]
+        normal_force.append(cmd.force_control_n[1] @ np.array((0.0, 1.0, 0.0)))
+    assert normal_force[0] == pytest.approx(f_t)
+    v_normal = f_t / d1
+    assert normal_force[1] == pytest.approx(f_t * 0.3 / math.hypot(0.5, v_normal))
+    assert normal_force[1] / f_t == pytest.approx(0.557, abs=1e-3)
+
+
 def test_a_fifth_strategy_is_one_registered_module_and_runs_in_the_compiled_loop():
     """A toy variant, U with the attractor gain A doubled, registered by name: its trial
     runs through the same compiled loop and its palm converges twice as fast."""

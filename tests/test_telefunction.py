@@ -1,6 +1,7 @@
 import math
 
 import numpy as np
+import pytest
 
 from fourarm.control.telefunction import (
     fetch_map,
@@ -69,3 +70,26 @@ def test_mirrored_rolls_rotate_both_palms_the_same_way():
     w_r = (Y @ [0, 0, 0, phi, 0])[3] * z_r
     np.testing.assert_allclose(w_l, w_r)
     assert np.linalg.norm(w_l) > 0
+
+
+def test_dead_zones_keep_the_full_range_unless_rescaled():
+    """Printed gains with the lab code's dead zones: the half range maps short of R
+    (omega_h 4.297 x (20 - 5) deg, xdot_h 0.859 x (20 - 7) deg); with
+    mapping.deadzone_rescale the half range maps exactly onto R_omega and R_xdot."""
+    import dataclasses
+
+    from fourarm.strategies.individual import map_pose
+
+    rad = math.radians
+    half_roll = np.array([0, 0, 0, rad(m.foot_range_roll_deg) / 2, 0])
+    half_yaw = np.array([0, 0, 0, 0, rad(m.foot_range_yaw_deg) / 2])
+    dz_r, dz_y = rad(m.roll_deadzone_deg), rad(m.yaw_deadzone_deg)
+    for rescale, omega, squeeze in (
+            (False, 2 * 1.5 / rad(40) * rad(20 - 5), 2 * 0.3 / rad(40) * rad(20 - 7)),
+            (True, 1.5, 0.3)):
+        mm = dataclasses.replace(m, deadzone_rescale=rescale)
+        Yu, Yc = pose_map_uncoordinated(mm), pose_map_coordinated(mm)
+        assert map_pose(Yu, half_roll, dz_r, dz_y, 3) == pytest.approx(omega)
+        assert map_pose(Yc, half_roll, dz_r, dz_y, 4) == pytest.approx(omega)
+        assert map_pose(Yc, half_yaw, dz_r, dz_y, 3) == pytest.approx(squeeze)
+    assert 2 * 1.5 / rad(40) * rad(20.5 - 5) == pytest.approx(1.162, abs=1e-3)  # roll limit

@@ -20,13 +20,22 @@ import numpy as np
 from fourarm.params.model import MappingParams
 
 
+def _angular_gain(robot_range: float, foot_range_deg: float, deadzone_deg: float,
+                  rescale: bool) -> float:
+    """2R / r (Appendix B), or R / (r/2 - dead zone) with ``mapping.deadzone_rescale``."""
+    if rescale:
+        return robot_range / math.radians(0.5 * foot_range_deg - deadzone_deg)
+    return 2 * robot_range / math.radians(foot_range_deg)
+
+
 def pose_map_uncoordinated(m: MappingParams) -> np.ndarray:
     """Upsilon_p^U (4 x 5) of eq. 8: rows (x_d, y_d, z_d, omega_h)."""
     Y = np.zeros((4, 5))
     Y[0, 1] = 2 * m.robot_range_x_m / m.foot_range_y_m
     Y[1, 0] = -2 * m.robot_range_y_m / m.foot_range_x_m
     Y[2, 2] = 2 * m.robot_range_z_m / math.radians(m.foot_range_pitch_deg)
-    Y[3, 3] = 2 * m.robot_range_omega_rad_s / math.radians(m.foot_range_roll_deg)
+    Y[3, 3] = _angular_gain(m.robot_range_omega_rad_s, m.foot_range_roll_deg,
+                            m.roll_deadzone_deg, m.deadzone_rescale)
     return Y
 
 
@@ -39,8 +48,10 @@ def pose_map_coordinated(m: MappingParams) -> np.ndarray:
     """
     Y = np.zeros((5, 5))
     Y[:3, :] = pose_map_uncoordinated(m)[:3, :]
-    Y[3, 4] = 2 * m.robot_range_squeeze_m_s / math.radians(m.foot_range_yaw_deg)
-    Y[4, 3] = 2 * m.robot_range_omega_rad_s / math.radians(m.foot_range_roll_deg)
+    Y[3, 4] = _angular_gain(m.robot_range_squeeze_m_s, m.foot_range_yaw_deg,
+                            m.yaw_deadzone_deg, m.deadzone_rescale)
+    Y[4, 3] = _angular_gain(m.robot_range_omega_rad_s, m.foot_range_roll_deg,
+                            m.roll_deadzone_deg, m.deadzone_rescale)
     return Y
 
 

@@ -142,6 +142,7 @@ class PlannerConstants(NamedTuple):
     lost_drop_m: float
     stall_s: float
     stall_move_m: float
+    open_centre_margin_m: float
     weigh_reading_kg: float
     weigh_stable_s: float
     rest_tolerance_m: float
@@ -309,7 +310,7 @@ def planner_constants(pp, trained, plan_every: int) -> PlannerConstants:
         release_open_delay_s=tu.release_open_delay_s,
         release_open_max_m=tu.release_open_max_m, release_gap_m=tu.release_gap_m,
         lost_gap_m=tu.lost_gap_m, lost_drop_m=tu.lost_drop_m, stall_s=tu.stall_s,
-        stall_move_m=tu.stall_move_m,
+        stall_move_m=tu.stall_move_m, open_centre_margin_m=tu.open_centre_margin_m,
         weigh_reading_kg=tu.weigh_reading_kg, weigh_stable_s=tu.weigh_stable_s,
         rest_tolerance_m=tu.rest_tolerance_m,
         coordinated_gain_per_skill=tu.coordinated_gain_per_skill,
@@ -772,8 +773,9 @@ def _no_progress(s, t, obj, mode):
 @jit
 def _try_another_way(s, t, obj, coordinated):
     """No progress in a grasp: release coordination (open with yaw) or open and approach
-    again. In a carry: first plan the move afresh from where the object is; the next time,
-    if the object rests on a support, put it down and grasp it again."""
+    again. In a carry: first plan the move afresh from where the object is (and, coordinated,
+    from where the foot is felt now); the next time, if the object rests on a support, put it
+    down and grasp it again."""
     st = s.m[0]
     k = s.k[0]
     st.progress_t_s = t
@@ -790,6 +792,8 @@ def _try_another_way(s, t, obj, coordinated):
         fill2(st.correction, 0.0)
         st.has_obj_move = False
         st.has_final_goal = False
+        st.has_centre = False  # coordinated: take the foot's felt pose and the palms afresh
+        # (the lead limit counts from there again)
         supported = obj[2] < k.scale_top_m + k.half_size_m[2] + k.carry_support_margin_m
         if st.retries % 2 == 0 and supported:
             _insert_step(s, K_GRASP, G_HERE)
@@ -846,8 +850,11 @@ def _coordinated_feet(s, t, palms, obj, roll_rate, open_grasp, pro):
     for r in range(3):
         centre[r] = (palms[0, r] + palms[1, r]) / 2
     err = np.empty(3)
-    if st.opening:  # opening after a lost grasp: the centre stays where it is
+    if st.opening:  # opening after a lost grasp: keep the palms where they can be fetched
         fill1(err, 0.0)
+        reach = abs(k.map_y_per_foot_x) * k.centre_limit[0] - k.open_centre_margin_m
+        y0 = k.attractor_offset_m[1]
+        err[1] = min(max(centre[1], y0 - reach), y0 + reach) - centre[1]
     elif _current(s)[0] == K_GRASP:  # (re)grasp while coordinated: palms around the object
         for r in range(3):
             err[r] = obj[r] - centre[r]

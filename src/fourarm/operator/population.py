@@ -148,6 +148,10 @@ class ParticipantTuning:
         "change, the object seen to move less than stall_move_m): try another way",
         src="ours, chosen so that a person's patience outlasts a slow careful move (the "
         "longest Fitts move is ~3 s) but not a hopeless one")
+    open_centre_margin_m: float = _f(
+        0.16, lo=0.0, hi=0.5, doc="while opening with yaw after a lost grasp, the palms' "
+        "centre is kept this far inside the feet's reach along y, so that both palms can be "
+        "fetched (half the opening at which fetching shows, learned in training)", src=OURS)
     stall_move_m: float = _f(0.02, lo=0.0, hi=0.5,
                              doc="the seen object moving this far counts as progress", src=OURS)
     weigh_reading_kg: float = _f(0.1, lo=0.0, hi=10.0,

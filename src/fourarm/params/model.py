@@ -88,6 +88,12 @@ class MappingParams:
     foot_range_yaw_deg: float = _f(40.0, lo=1.0, hi=180.0, doc="r_psi", src=APPX_B)
     roll_deadzone_deg: float = _f(5.0, lo=0.0, hi=30.0, doc="before self-rotation", src=LAB)
     yaw_deadzone_deg: float = _f(7.0, lo=0.0, hi=30.0, doc="before squeeze velocity", src=LAB)
+    deadzone_rescale: bool = _f(
+        False, doc="roll and yaw gains R / (r/2 - dead zone) instead of 2R / r, so that the "
+        "foot's half range reaches the robot's range despite the dead zones. Off (the printed "
+        "gains): the largest omega_h is 4.297 x (20.5 - 5) deg = 1.16 rad/s < 1.5 at the roll "
+        "limit and the largest xdot_h 0.859 x (25 - 7) deg = 0.27 m/s < 0.3 at the yaw limit",
+        src="ours (docs/readings.md, dead zones)")
     force_scale_x: float = _f(1.0, lo=0.0, hi=10.0, doc="s_x (N per N)", src=APPX_B)
     force_scale_y: float = _f(1.0, lo=0.0, hi=10.0, doc="s_y (N per N)", src=APPX_B)
     force_scale_pitch_m: float = _f(0.2, lo=0.0, hi=10.0, doc="s_theta (N·m per N)", src=APPX_B)
@@ -144,6 +150,12 @@ class CoordinationParams:
     release_margin_m: float = _f(0.2, lo=0.0, hi=2.0, doc="epsilon_D = ||x_0^D|| + this",
                                  src=APPX_B)
     fetch_tolerance_m: float = _f(0.07, lo=0.0, hi=1.0, doc="epsilon_x", src=APPX_B)
+    distance_latch: str = _f(
+        "projected", choices=("projected", "measured"),
+        doc="x_0^D of eq. 19 latched at the grasp: 'projected' = P x^D (lab code; the grasp "
+        "axis stays along P's direction, where the palm normals of eq. 18 point), 'measured' "
+        "= x^D as measured (the paper's words: keeps any offset of the palms across the grasp "
+        "axis)", src=LAB + "; reading in docs/readings.md")
     latch_center_offset: bool = _f(
         True, doc="latch x^C - x_d^C at grasp onset so the centre does not jump (reading 8)",
         src=LAB)

@@ -47,13 +47,15 @@ def center_command(k: StrategyConstants, xi_j: np.ndarray, distance_latched_m: n
 
 @jit
 def latch(k: StrategyConstants, s: StrategyState, x: Sensed, distance_m: np.ndarray) -> None:
-    """At the grasp (Figure 4): latch x_0^D = P x^D (eq. 19; P zeroes x and z, lab code) and,
-    with ``latch_center_offset`` (reading 8), the offset that keeps the palms' centre where it
-    is when coordination starts."""
+    """At the grasp (Figure 4): latch x_0^D (eq. 19): P x^D by default (P zeroes x and z, lab
+    code), x^D as measured with ``coordination.distance_latch = "measured"``; and, with
+    ``latch_center_offset`` (reading 8), the offset that keeps the palms' centre where it is
+    when coordination starts."""
     s.has_grasped_once = True
     latched, offset, projection = s.distance_latched_m, s.center_offset_m, k.distance_projection
     for r in range(3):
-        latched[r] = projection[r] * distance_m[r]
+        p = 1.0 if k.latch_measured_distance else projection[r]
+        latched[r] = p * distance_m[r]  # eq. 19
     if k.latch_center_offset:
         c = np.empty(3)
         center_command(k, x.xi[k.dominant_foot], latched, c)

@@ -52,6 +52,7 @@ class StrategyConstants(NamedTuple):
     coordination: bool  # C, C+F
     dominant_foot: int  # j of eqs. 21-22 (LEFT or RIGHT)
     latch_center_offset: bool  # reading 8
+    latch_measured_distance: bool  # eq. 19: x_0^D = x^D (else P x^D)
     d1_n_s_per_m: float  # damping along the desired velocity (eq. 3)
     d2_n_s_per_m: float  # damping orthogonal to it
     orientation_gain_per_s: float  # k_omega of Appendix B
@@ -102,6 +103,7 @@ def strategy_constants(p: Params) -> StrategyConstants:
         coordination=bool(p.coordination_assistance),
         dominant_foot=RIGHT if c.dominant_foot == "right" else LEFT,
         latch_center_offset=bool(c.latch_center_offset),
+        latch_measured_distance=c.distance_latch == "measured",
         d1_n_s_per_m=float(a.damping_task_n_s_per_m),
         d2_n_s_per_m=float(a.damping_orthogonal_n_s_per_m),
         orientation_gain_per_s=float(a.orientation_gain_k_omega_per_s),
