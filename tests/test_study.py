@@ -224,3 +224,36 @@ def test_a_crashing_trial_is_recorded_and_does_not_stop_the_study(tmp_path):
     good = TrialSpec("P01", 0, "U+F", 1, 0)
     assert run_one(asdict(good), str(tmp_path), 1.0, {"n": 1, "seed": 0})["status"] == "ok"
     assert trial_complete(tmp_path / "trials" / good.key)
+
+
+def test_representative_trial_is_the_one_nearest_the_median_success():
+    import pandas as pd
+
+    from fourarm.study.report import representative_trials
+
+    df = pd.DataFrame({"participant": ["P01", "P02", "P03", "P04", "P01", "P02"],
+                       "strategy": ["U"] * 4 + ["C"] * 2,
+                       "success": [0.1, 0.5, 0.7, 0.9, 0.2, 0.4]})
+    chosen = representative_trials(df, ["U", "C"])
+    assert chosen["U"] == ("P02", 0.5, 0.6)  # median 0.6: 0.5 and 0.7 tie, the first wins
+    assert chosen["C"] == ("P01", 0.2, pytest.approx(0.3))
+
+
+def test_report_lists_failed_trials_and_draws_one_figure_8_per_strategy(tmp_path):
+    from fourarm.study.report import build_report
+    from fourarm.study.runner import run_study
+
+    out = tmp_path / "s"
+    run_study(out, 2, ["U", "C+F"], seed=1, workers=1, max_time_s=2, progress=False)
+    html = (out / "report.html").read_text()
+    assert "No trial failed" in html
+    (out / "trials" / "P02_U" / "failed.json").write_text(
+        '{"key": "P02_U", "error": "SimulationError: the physics diverged"}')
+    stats = build_report(out)
+    html = (out / "report.html").read_text()
+    assert "Failed trials (1)" in html and "the physics diverged" in html
+    assert stats["failed_trials"] == [{"trial": "P02_U",
+                                       "reason": "SimulationError: the physics diverged"}]
+    figs = sorted(p.name for p in (out / "figures").glob("fig08_*.png"))
+    assert figs == ["fig08_1_U.png", "fig08_2_CpF.png"]
+    assert set(stats["figure_8_trials"]) == {"U", "C+F"}

@@ -114,6 +114,58 @@ def figure_14(stats, path):
     plt.close(fig)
 
 
+def representative_trials(df: pd.DataFrame, strategies) -> dict:
+    """The rule for the Figure 8 analogs: per strategy, the trial whose success beta_T is
+    nearest the strategy's median (ties: the first participant in the design). Returns
+    {strategy: (participant, success, median)}."""
+    out = {}
+    for s in strategies:
+        d = df[df["strategy"] == s].sort_values("participant")
+        if d.empty:
+            continue
+        med = float(d["success"].median())
+        gap = np.abs(d["success"].to_numpy() - med)
+        row = d.iloc[int(np.nonzero(gap <= gap.min() + 1e-12)[0][0])]  # ties: the first
+        out[s] = (str(row["participant"]), float(row["success"]), med)
+    return out
+
+
+def figure_8_representatives(out: Path, df: pd.DataFrame, strategies, figs: Path) -> dict:
+    """One Figure 8 analog per strategy (:func:`representative_trials`), falls marked; the
+    files ``figures/fig08_<n>_<strategy>.png``. Returns the choice made per strategy."""
+    import pyarrow.parquet as pq
+
+    from fourarm.params import load_params
+    from fourarm.task.monitor import fall_times, geometry_from_params
+    from fourarm.trial.files import plot_forces_log
+
+    chosen = representative_trials(df, strategies)
+    for n, (s, (who, beta, med)) in enumerate(chosen.items(), start=1):
+        d = out / "trials" / f"{who}_{s}"
+        log = pq.read_table(d / "trial.parquet").to_pydict()
+        m = json.loads((d / "metrics.json").read_text())
+        if "fall_times_s" not in m:  # a trial written before fall times were recorded
+            m["fall_times_s"] = fall_times(log, geometry_from_params(load_params(strategy=s)))
+        title = (f"Strategy {s}: {who} (success {beta:.3f}, the strategy's median "
+                 f"{med:.3f}); {m['falls']} falls (red) — Figure 8 analog")
+        name = f"fig08_{n}_{s.replace('+', 'p')}.png"  # in the design's strategy order
+        plot_forces_log(log, figs / name, title, m["fall_times_s"])
+    return chosen
+
+
+def failed_trials(out: Path) -> list[tuple[str, str]]:
+    """(trial key, reason) of every trial folder holding ``failed.json``."""
+    rows = []
+    for f in sorted((Path(out) / "trials").glob("*/failed.json")):
+        try:
+            info = json.loads(f.read_text())
+            reason = str(info.get("error", "no reason recorded"))
+        except (OSError, ValueError):
+            reason = "failed.json unreadable"
+        rows.append((f.parent.name, reason))
+    return rows
+
+
 def _img(path: Path) -> str:
     data = base64.b64encode(path.read_bytes()).decode("ascii")
     return f'<img alt="{html.escape(path.stem)}" src="data:image/png;base64,{data}">'
@@ -151,9 +203,15 @@ def build_report(out: Path, questionnaires: Path | None = None) -> dict:
             if set(strategies) == {"U", "U+F", "C", "C+F"}:
                 stats["questionnaires"]["study_II"][c] = study_two(scores, c)
         stats["participants"]["kind"] = "real (questionnaires) + logs"
-    (out / "stats.json").write_text(json.dumps(stats, indent=2) + "\n")
     figs = out / "figures"
     figs.mkdir(exist_ok=True)
+    for old in figs.glob("fig08_*.png"):
+        old.unlink()
+    stats["figure_8_trials"] = {s: {"participant": w, "success": b, "median_success": m}
+                                for s, (w, b, m) in
+                                figure_8_representatives(out, df, strategies, figs).items()}
+    stats["failed_trials"] = [{"trial": k, "reason": r} for k, r in failed_trials(out)]
+    (out / "stats.json").write_text(json.dumps(stats, indent=2) + "\n")
     figure_11(df, strategies, stats, figs / "fig11_task.png")
     figure_12(df, strategies, stats, figs / "fig12_forces.png")
     if stats["study_II"]:
@@ -188,6 +246,21 @@ def _write_html(out, cfg, df, stats, figs):
                       f"sign {fr.get(k, {}).get('sign', '')}</td>" for k in ("CA", "FA"))
         rows2.append(f"<tr><td>{m}</td>{cells}{frc}</tr>")
     img_html = "".join(f"<figure>{_img(f)}</figure>" for f in sorted(figs.glob("*.png")))
+    failed = stats.get("failed_trials", [])
+    if failed:
+        items = "".join(f"<tr><td>{html.escape(f['trial'])}</td><td>{html.escape(f['reason'])}"
+                        f"</td></tr>" for f in failed)
+        failed_html = (f"<h2>Failed trials ({len(failed)})</h2><p>Not scored: they are "
+                       f"missing from every statistic above and below. Rerun them with "
+                       f"<code>fourarm study --resume</code>.</p><table><tr><th>trial</th>"
+                       f"<th>reason</th></tr>{items}</table>")
+    else:
+        failed_html = "<p>No trial failed.</p>"
+    rep = stats.get("figure_8_trials", {})
+    rep_html = ("<p>Figure 8 analogs: per strategy the trial whose success is nearest the "
+                "strategy's median (" + html.escape(", ".join(
+                    f"{s}: {r['participant']}" for s, r in rep.items())) +
+                "); falls marked in red.</p>") if rep else ""
     doc = f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>fourarm study report</title>
 <style>body{{font-family:sans-serif;max-width:1200px;margin:2em auto;color:#222}}
@@ -198,7 +271,9 @@ padding:3px 6px}}img{{max-width:100%}}figure{{margin:1em 0}}</style></head><body
 Design: {len(cfg['strategies'])} strategies ({html.escape(', '.join(cfg['strategies']))}),
 each participant in a balanced-Latin-square order, seed {cfg['seed']}, time limit
 {cfg['max_time_s']:g} s{', with a training trial per strategy (not scored)'
-if cfg.get('training') else ''}. {len(df)} scored trials.</p>
+if cfg.get('training') else ''}. {len(df)} scored trials{
+f", {len(failed)} failed (listed below)" if failed else ""}.</p>
+{failed_html}
 <h2>Study I: the four strategies</h2>
 <p>Jarque–Bera per strategy; normal → repeated-measures ANOVA + Tukey HSD (the paper's choice;
 the within-subject paired post-hoc is in stats.json and is the one we would trust); otherwise
@@ -208,7 +283,7 @@ Kruskal–Wallis + Dunn–Šidák. α = 0.05.</p>
 <h2>Study II: coordination (CA) × force (FA) assistance</h2>
 <table><tr><th>metric</th><th>CA</th><th>FA</th><th>CA×FA</th><th>Friedman CA</th>
 <th>Friedman FA</th></tr>{''.join(rows2)}</table>
-<h2>Figures</h2>{img_html}
+<h2>Figures</h2>{rep_html}{img_html}
 <script>window.addEventListener("load", function () {{
   var imgs = document.images, ok = 0;
   for (var i = 0; i < imgs.length; i++) {{

@@ -73,22 +73,29 @@ def count_falls(t_s: np.ndarray, obj_m: np.ndarray, held_now: np.ndarray,
                 rule: FallRule = FallRule()) -> int:
     """The number of falls (module docstring) in a log: times ``t_s`` (n,), the object's
     centre ``obj_m`` (n, 3), and ``held_now`` (n,) from :func:`held`."""
+    return len(fall_indices(t_s, obj_m, held_now, rule))
+
+
+def fall_indices(t_s: np.ndarray, obj_m: np.ndarray, held_now: np.ndarray,
+                 rule: FallRule = FallRule()) -> list[int]:
+    """The log rows at which each fall is counted (the object has come to rest), inputs as
+    :func:`count_falls`."""
     n = t_s.size
     if n < 2:
-        return 0
+        return []
     z = obj_m[:, 2]
     dt = float(np.median(np.diff(t_s)))
     w = max(1, int(round(rule.rest_s / max(dt, 1e-9))))
     still = np.zeros(n, dtype=bool)
     still[w:] = np.abs(z[w:] - z[:-w]) <= rule.rest_speed_m_s * rule.rest_s
     still[-1] = True  # the log's end: where the object lies then
-    falls = 0
+    falls = []
     z_from = float(z[0])
     for i in range(n):
         if held_now[i]:
             z_from = float(z[i])
         elif still[i]:
             if z_from - float(z[i]) > rule.drop_m:
-                falls += 1
+                falls.append(i)
             z_from = float(z[i])
     return falls

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fourarm.task.falls import FallRule, count_falls, held, object_extents
+from fourarm.task.falls import FallRule, fall_indices, held, object_extents
 
 
 @dataclass(frozen=True)
@@ -136,7 +136,16 @@ def detect_subtasks(log: dict, g: TaskGeometry) -> tuple[list[float | None], int
         else:
             durations.append(float(t[e] - t_prev))
             t_prev = t[e]
-    return durations, count_falls(t, obj, held_from_log(log, obj, palms, g), g.falls)
+    return durations, len(fall_indices(t, obj, held_from_log(log, obj, palms, g), g.falls))
+
+
+def fall_times(log: dict, g: TaskGeometry) -> list[float]:
+    """When each fall of the log is counted (s, trial time; :mod:`fourarm.task.falls`)."""
+    t = np.asarray(log["t_s"], dtype=float)
+    obj = _xyz(log, "object_")
+    palms = [_xyz(log, f"x_{side}_") for side in ("left", "right")]
+    return [float(t[i]) for i in fall_indices(t, obj, held_from_log(log, obj, palms, g),
+                                              g.falls)]
 
 
 def _xyz(log: dict, prefix: str) -> np.ndarray:

@@ -131,7 +131,17 @@ def min_max_envelope(t: np.ndarray, signals: dict, bins: int = 1200):
 
 def plot_forces(result: TrialResult, path: Path) -> None:
     """The paper's Figure 8 for this trial (signals drawn as min/max envelopes per 1/1200 of
-    the trial, see :func:`min_max_envelope`)."""
+    the trial, see :func:`min_max_envelope`), its falls marked."""
+    m = result.metrics
+    plot_forces_log(result.log, path, f"Strategy {m['strategy']}, participant "
+                    f"{result.participant}, seed {result.seed} (Figure 8 analog)",
+                    m.get("fall_times_s", []))
+
+
+def plot_forces_log(log: dict, path: Path, title: str, fall_times_s=()) -> None:
+    """Figure 8 from a trial log (the columns of :mod:`fourarm.sim.log_schema`): each arm's
+    measured and desired normal force, the grasp and coordination flags; each fall a red
+    line (at the time the object came to rest)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -139,7 +149,7 @@ def plot_forces(result: TrialResult, path: Path) -> None:
 
     names = ["grasped", "coordinated"] + [f"force_{k}_{s}_n" for k in ("meas", "des")
                                           for s in ("left", "right")]
-    t, log = min_max_envelope(result.log["t_s"], {k: result.log[k] for k in names})
+    t, log = min_max_envelope(np.asarray(log["t_s"]), {k: np.asarray(log[k]) for k in names})
     fig, axes = plt.subplots(3, 1, figsize=(9, 6), sharex=True,
                              gridspec_kw={"height_ratios": [3, 3, 1]})
     for ax, side, c in ((axes[0], "left", "tab:orange"), (axes[1], "right", "tab:blue")):
@@ -153,11 +163,14 @@ def plot_forces(result: TrialResult, path: Path) -> None:
                          label="object grasped", color="tab:green")
     axes[2].plot(t, 0.5 * log["coordinated"].astype(float), color="tab:purple",
                  label="coordinated (0.5)")
+    for k, tf in enumerate(fall_times_s):
+        for ax in axes:
+            ax.axvline(tf, color="tab:red", lw=1.2, alpha=0.8,
+                       label="fall" if (k == 0 and ax is axes[2]) else None)
     axes[2].set_yticks([0, 0.5, 1])
     axes[2].set_xlabel("time [s]")
     axes[2].legend(loc="upper right", fontsize=8)
-    fig.suptitle(f"Strategy {result.metrics['strategy']}, participant {result.participant}, "
-                 f"seed {result.seed} (Figure 8 analog)")
+    fig.suptitle(title)
     # fixed margins: tight_layout measures every text box, a third of the figure's cost
     fig.subplots_adjust(left=0.08, right=0.98, bottom=0.08, top=0.93, hspace=0.12)
     atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))

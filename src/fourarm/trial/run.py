@@ -18,7 +18,12 @@ from fourarm.params import STRATEGIES, Params
 from fourarm.progress import progress_bar
 from fourarm.sim.loop import ClosedLoop
 from fourarm.task.metrics import trial_metrics
-from fourarm.task.monitor import current_subtask, detect_subtasks, geometry_from_params
+from fourarm.task.monitor import (
+    current_subtask,
+    detect_subtasks,
+    fall_times,
+    geometry_from_params,
+)
 from fourarm.trial.drive import driver_for
 from fourarm.trial.files import VideoWriter, atomic_write, plot_forces, write_parquet
 from fourarm.trial.result import TrialResult
@@ -77,6 +82,7 @@ def run_trial(p: Params, seed: int = 0, participant: str = "default",
     log["subtask"] = current_subtask(durations, log["t_s"])
     m = {"strategy": loop.strategy.name, "participant": participant, "seed": seed}
     m.update(trial_metrics(durations, falls, log))
+    m["fall_times_s"] = fall_times(log, geom)  # when each counted fall came to rest
     if hasattr(op, "workload_proxies"):
         m["workload_proxies"] = op.workload_proxies()
     m["sim_time_s"] = loop.tick_count * p.timing.control_dt_s
