@@ -253,6 +253,16 @@ def test_orientation_pd_closed_form():
     np.testing.assert_allclose(cmd.torque_control_nm[1], 0.0, atol=1e-12)  # right: aligned
 
 
+def _grasp_in_c(sc, p, xl, xr):
+    """Ten ticks pressing 30 N with the feet on the palms: the grasp (eq. 12) and the switch
+    to coordination. Returns the state and the feet (left, right)."""
+    feet = feet_for(xl, xr, p)
+    state, out = run(sc, [make_obs(f_left=30, f_right=30, x_left=xl, x_right=xr,
+                                   xi_left=feet[0], xi_right=feet[1])] * 10)
+    assert out[-1][1].mode == "coordinated"
+    return state, feet
+
+
 def test_coordinated_dynamics_closed_form():
     """Eqs. 14-19, 21, 24 by hand for C right after the grasp, the dominant (right) foot
     moved by dy on the platform (foot y -> robot x): x_d^C moves by Upsilon[0, 1] dy along
@@ -261,10 +271,7 @@ def test_coordinated_dynamics_closed_form():
     p = load_params(strategy="C")
     sc = SharedControl(p)
     xl, xr = (-0.5, 0.5, 0.2), (-0.5, 0.4, 0.2)
-    fl, fr = feet_for(xl, xr, p)
-    state, out = run(sc, [make_obs(f_left=30, f_right=30, x_left=xl, x_right=xr,
-                                   xi_left=fl, xi_right=fr)] * 10)
-    assert out[-1][1].mode == "coordinated"
+    state, (fl, fr) = _grasp_in_c(sc, p, xl, xr)
     np.testing.assert_allclose(state.distance_latched_m, (0.0, -0.1, 0.0))  # P x^D, eq. 19
     dy = 0.02
     moved = fr + np.array((0.0, dy, 0.0, 0.0, 0.0))
@@ -285,12 +292,7 @@ def test_eq19_distance_latched_at_the_grasp_projected_or_as_measured(latch, expe
     p = load_params(strategy="C")
     p = dataclasses.replace(p, coordination=dataclasses.replace(p.coordination,
                                                                 distance_latch=latch))
-    sc = SharedControl(p)
-    xl, xr = (-0.5, 0.5, 0.215), (-0.49, 0.4, 0.2)
-    fl, fr = feet_for(xl, xr, p)
-    state, out = run(sc, [make_obs(f_left=30, f_right=30, x_left=xl, x_right=xr,
-                                   xi_left=fl, xi_right=fr)] * 10)
-    assert out[-1][1].mode == "coordinated"
+    state, _ = _grasp_in_c(SharedControl(p), p, (-0.5, 0.5, 0.215), (-0.49, 0.4, 0.2))
     np.testing.assert_allclose(state.distance_latched_m, expected, atol=1e-12)
 
 
