@@ -17,11 +17,11 @@ from fourarm.trial.run import run_trial
 
 
 def _pulled(strategy: str):
-    """Parameters with a hand pulling the object down (40 N for 0.5 s, world -z) once it is
+    """Parameters with a hand pulling the object down (60 N for 0.5 s, world -z) once it is
     lifted 8 cm off the table: mid-carry of sub-task 2."""
     p = load_params(strategy=strategy)
     return dataclasses.replace(p, sim=dataclasses.replace(
-        p.sim, disturbance_force_n=(0.0, 0.0, -40.0), disturbance_min_height_m=0.08,
+        p.sim, disturbance_force_n=(0.0, 0.0, -60.0), disturbance_min_height_m=0.08,
         disturbance_duration_s=0.5))
 
 
@@ -40,10 +40,14 @@ def test_grasp_broken_mid_carry_is_regrasped_and_the_carry_completed(strategy):
     d = r.metrics["subtask_times_s"]
     assert d[1] is not None, "the carry to the front (sub-task 2) was not completed"
     end_2 = d[0] + d[1]
-    assert r.log["t_s"][lifted] < end_2  # the drop happened during that carry
-    # the monitor counts exactly that drop up to the end of the carry (and a little after)
-    _, falls = detect_subtasks(_until(r.log, end_2 + 2.0), geometry_from_params(p))
-    assert falls == 1
+    t_pull = r.log["t_s"][lifted]
+    assert d[0] < t_pull < end_2  # the drop happened during that carry
+    # the monitor counts exactly that drop, from the pull to the end of the carry (and a
+    # little after); a drop of the participant's own before the pull is not the test's
+    g = geometry_from_params(p)
+    _, falls_after = detect_subtasks(_until(r.log, end_2 + 2.0), g)
+    _, falls_before = detect_subtasks(_until(r.log, t_pull), g)
+    assert falls_after - falls_before == 1
 
 
 def test_the_stuck_coordinated_trial_recovers():

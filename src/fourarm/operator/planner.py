@@ -206,6 +206,7 @@ class PlanMemory(NamedTuple):
     progress_step: int  # the step then
     progress_screws: int  # the screws done then
     progress_mode: int  # the mode shown then
+    progress_stage: int  # the grasp's stage then
     retries: int  # tries of another way in the current step
     eye_n: int  # pushes into each delay ring so far
     proprio_n: int
@@ -341,7 +342,7 @@ def new_plan_state(pp, trained, plan_every: int, max_plans: int) -> PlanState:
         has_centre=False, centre_xi=z(5), centre_xi0=z(5), palms_centre0=z(3),
         has_nd_anchor=False, nd_anchor=z(5), xi_eq=z((2, 5)), hand=z(6), opening=False,
         progress_t_s=0.0, progress_obj=z(3), progress_step=0, progress_screws=0,
-        progress_mode=M_INDIVIDUAL, retries=0, eye_n=0,
+        progress_mode=M_INDIVIDUAL, progress_stage=S_APPROACH, retries=0, eye_n=0,
         proprio_n=0, lag_n=0, slip_n=0)
     return PlanState(
         k=as_record(k), m=as_record(memory), steps=steps,
@@ -755,17 +756,20 @@ def _do_release(s, t, palms, obj, mode, targets):
 @jit
 def _no_progress(s, t, obj, mode):
     """True when no progress has been seen for ``stall_s``: progress is a step or a screw
-    done, a change of the mode shown, the object seen to move more than ``stall_move_m``, the
-    hands at work on a screw, or a reaction time running."""
+    done, a change of the mode shown or of the grasp's stage (approach, touch, squeeze), the
+    object seen to move more than ``stall_move_m``, the hands at work on a screw, or a
+    reaction time running."""
     st = s.m[0]
     k = s.k[0]
     po = st.progress_obj
     if st.step != st.progress_step or st.screws_done != st.progress_screws or \
-            mode != st.progress_mode or st.screw_left_s > 0 or t < st.wait_until_s or \
+            mode != st.progress_mode or st.stage != st.progress_stage or \
+            st.screw_left_s > 0 or t < st.wait_until_s or \
             st.done or _norm3(obj[0] - po[0], obj[1] - po[1], obj[2] - po[2]) > k.stall_move_m:
         st.progress_t_s = t
         copy1(po, obj)
         st.progress_step, st.progress_screws, st.progress_mode = st.step, st.screws_done, mode
+        st.progress_stage = st.stage
         return False
     return t - st.progress_t_s > k.stall_s
 

@@ -145,7 +145,7 @@ class ParticipantTuning:
     # noticing no progress (v1.2)
     stall_s: float = _f(
         8.0, lo=0.5, hi=300.0, doc="no progress this long (no step or screw done, no mode "
-        "change, the object seen to move less than stall_move_m): try another way",
+        "or grasp-stage change, the object seen to move less than stall_move_m): try another way",
         src="ours, chosen so that a person's patience outlasts a slow careful move (the "
         "longest Fitts move is ~3 s) but not a hopeless one")
     open_centre_margin_m: float = _f(
