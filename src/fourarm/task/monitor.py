@@ -136,7 +136,7 @@ def detect_subtasks(log: dict, g: TaskGeometry) -> tuple[list[float | None], int
         else:
             durations.append(float(t[e] - t_prev))
             t_prev = t[e]
-    return durations, len(fall_indices(t, obj, held_from_log(log, obj, palms, g), g.falls))
+    return durations, len(fall_times(log, g))
 
 
 def fall_times(log: dict, g: TaskGeometry) -> list[float]:
