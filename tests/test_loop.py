@@ -25,6 +25,9 @@ def _assert_same_log(a, b, atol=0.0):
     assert a.log.n == b.log.n > 0
     assert (da["mode"] == db["mode"]).all()
     for c in a.log.columns:
+        if da[c].dtype == object:  # text (hold_reason)
+            assert (da[c] == db[c]).all(), c
+            continue
         np.testing.assert_allclose(db[c].astype(float), da[c].astype(float), atol=atol,
                                    rtol=0, equal_nan=True, err_msg=c)
 
@@ -177,9 +180,10 @@ import numpy as np
 from fourarm.params import load_params
 from fourarm.trial.run import run_trial
 r = run_trial(load_params(strategy=sys.argv[1]), seed=1, max_time_s=float(sys.argv[2]))
-cols = [k for k in r.log if k not in ("mode",)]
+text = ("mode", "hold_reason")
+cols = [k for k in r.log if k not in text]
 np.savez(sys.argv[3], **{k: np.asarray(r.log[k], dtype=float) for k in cols},
-         mode=np.array([str(m) for m in r.log["mode"]]))
+         **{k: np.array([str(m) for m in r.log[k]]) for k in text})
 print(json.dumps(r.metrics["workload_proxies"]))
 """
 
@@ -198,9 +202,9 @@ def test_uncompiled_is_the_same_code(tmp_path):
         outs[jit] = (np.load(path), json.loads(res.stdout.strip().splitlines()[-1]))
     (a, wa), (b, wb) = outs["0"], outs["1"]
     assert len(a["t_s"]) == 1200
-    assert (a["mode"] == b["mode"]).all()
+    assert (a["mode"] == b["mode"]).all() and (a["hold_reason"] == b["hold_reason"]).all()
     for c in a.files:
-        if c != "mode":
+        if c not in ("mode", "hold_reason"):
             np.testing.assert_allclose(b[c], a[c], rtol=0, atol=1e-9, equal_nan=True,
                                        err_msg=c)
     assert np.abs(a["x_left_y"] - a["x_left_y"][0]).max() > 1e-3  # the palms moved

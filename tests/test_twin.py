@@ -146,7 +146,8 @@ def test_weak_grasp_lets_the_object_slip_and_fall():
 
 def test_fixed_foot_pose_drives_palm_to_eq8_attractor():
     p = load_params(strategy="U")
-    xi = np.array(((-0.02, 0.03, 0.12, 0, 0), (0.025, -0.02, -0.05, 0, 0)))
+    # (a left palm at x = -0.37 m would bring its elbow within 2 deg of its limit: a safe stop)
+    xi = np.array(((-0.02, 0.01, 0.12, 0, 0), (0.025, -0.02, -0.05, 0, 0)))
     loop = ClosedLoop(p, FixedPoseOperator(xi), max_time_s=5.0, with_object=False)
     loop.run()
     tel = loop.telemetry

@@ -60,7 +60,7 @@ def _record(strategy: str, seconds: float):
 
     def rec_act(pc, rng=None):
         x = loop.state.x[0]  # what this tick's strategy step read
-        obs.append(Observation(pc.t_s, *(a.copy() for a in x)))
+        obs.append(Observation.from_sensed(x))
         percepts.append(percept_buffer(pc))
         return act(pc, rng)
 

@@ -10,6 +10,8 @@ from fourarm import __version__
 from fourarm.errors import FourArmError
 from fourarm.params import STRATEGIES, load_params, params_to_json, params_to_toml
 
+EXIT_FAULTED = 3  # `run`: the trial ran, but the robots went to a safe stop
+
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str):  # one line, exit 2
@@ -61,6 +63,10 @@ def cmd_run(args) -> int:
     m = result.metrics
     print(f"{strategy.name}: {m['subtasks_completed']}/8 sub-tasks, falls {m['falls']}, "
           f"success {m['success']:.3f}, wrote {out}/")
+    if m["faulted"]:
+        print(f"fourarm: the robots went to a safe stop at t = {m['fault_t_s']:.2f} s: "
+              f"{m['fault_reason']} (trial faulted)", file=sys.stderr)
+        return EXIT_FAULTED
     return 0
 
 

@@ -206,6 +206,18 @@ def saturate_speed(xdot_d: np.ndarray, limit: float) -> np.ndarray:
 
 
 @jit
+def saturate_wrench(v: np.ndarray, limit: float) -> np.ndarray:
+    """A force or torque (3,) bounded to ``||v|| <= limit`` (safety layer, ours; not in the
+    paper), direction kept. Finite for any input: each entry is first clamped to
+    ``[-limit, limit]`` (an infinite entry becomes the bound, NaN becomes 0)."""
+    c = np.empty(3)
+    for r in range(3):
+        e = v[r]
+        c[r] = 0.0 if math.isnan(e) else min(max(e, -limit), limit)
+    return clip_norm(c, limit)
+
+
+@jit
 def limit_descent(xdot_d: np.ndarray, z: float, z_min: float, dt_s: float) -> np.ndarray:
     """Minimum palm height (lab code: 0.15 m): never command a descent that would cross z_min
     within one control period; at or below z_min, no descent at all."""

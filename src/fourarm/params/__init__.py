@@ -16,12 +16,14 @@ from fourarm.params.model import (
     MappingParams,
     Params,
     PlatformParams,
+    SafetyParams,
     TimingParams,
 )
-from fourarm.params.sim import SimParams
+from fourarm.params.sim import SensorFaultParams, SimParams
 
 __all__ = [
     "SIDES", "STRATEGIES", "ArmParams", "CoordinationParams", "GraspParams", "MappingParams",
-    "Params", "PlatformParams", "SimParams", "TimingParams", "load_params", "params_from_dict",
+    "Params", "PlatformParams", "SafetyParams", "SensorFaultParams", "SimParams",
+    "TimingParams", "load_params", "params_from_dict",
     "params_to_dict", "params_to_json", "params_to_toml",
 ]

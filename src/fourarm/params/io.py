@@ -119,6 +119,24 @@ def _check_consistency(p: Params) -> None:
         raise ConfigError(
             f"timing.control_dt_s = {p.timing.control_dt_s!r}: must be a whole multiple of "
             f"sim.physics_dt_s = {p.sim.physics_dt_s!r}")
+    for side in ("left", "right"):
+        q = getattr(p.sim, f"base_pose_world_{side}")[3:]
+        n = math.sqrt(sum(c * c for c in q))
+        if abs(n - 1.0) > 1e-6:
+            raise ConfigError(
+                f"sim.base_pose_world_{side} = {list(getattr(p.sim, f'base_pose_world_{side}'))!r}"
+                f": its quaternion [qw, qx, qy, qz] has norm {n:.6g}, expected a unit "
+                "quaternion")
+    lo, hi = p.safety.workspace_min_m, p.safety.workspace_max_m
+    if any(a >= b for a, b in zip(lo, hi, strict=True)):
+        raise ConfigError(
+            f"safety.workspace_min_m = {list(lo)!r}: must be below safety.workspace_max_m = "
+            f"{list(hi)!r} on every axis")
+    from fourarm.control.stability import stability_problems
+
+    problems = stability_problems(p)
+    if problems:
+        raise ConfigError(problems[0])
 
 
 def load_params(path: str | Path | None = None, strategy: str | None = None) -> Params:

@@ -70,6 +70,18 @@ class ArmParams:
     min_height_m: float = _f(
         0.15, lo=-1.0, hi=2.0, doc="lowest palm height (world z): attractor clipped, no descent",
         src=LAB)
+    effective_mass_min_kg: float = _f(
+        1.5, lo=0.01, hi=100.0,
+        doc="smallest translational effective mass at the palm, 1 / max eig(J_p M^-1 J_p^T), "
+        "over the 4A workspace: the mass the stability bound of eq. 3's discrete loop uses "
+        "(twin: 1.64 kg at the demo trials' poses; the twin turns unstable at d1 * control_dt "
+        "~ 3 kg = 2 m, so m = 1.5 kg). Set it from the real arm's model",
+        src="ours (measured on the twin; tests/test_safety.py)")
+    effective_inertia_min_kg_m2: float = _f(
+        0.03, lo=1e-4, hi=10.0,
+        doc="smallest rotational effective inertia at the palm, 1 / max eig(J_r M^-1 J_r^T) "
+        "(twin: 0.034 kg·m²): the orientation loop's stability bound (eq. 4)",
+        src="ours (measured on the twin)")
 
 
 @dataclass(frozen=True)
@@ -207,6 +219,84 @@ class PlatformParams:
 
 
 @dataclass(frozen=True)
+class SafetyParams:
+    """What the strategy trusts and where the robots must stay (ours; the paper has no safety
+    layer). A reading beyond a physical bound is not a measurement: the tick holds
+    (``fourarm.strategies.safety``); a run of them, or measured motion beyond a limit, latches a
+    safe stop that needs an explicit reset (libfranka's reflexes work this way)."""
+
+    force_command_limit_n: float = _f(
+        140.0, lo=0.0, hi=1000.0,
+        doc="bound on ||F_R,c||: ISO/TS 15066 Table A.2, quasi-static contact with the hand and "
+        "palm (the person's hands are on the object); the task needs ~30 N",
+        src="ISO/TS 15066:2016 Annex A")
+    torque_command_limit_nm: float = _f(
+        20.0, lo=0.0, hi=200.0,
+        doc="bound on ||T_R,c||: below the LWR's 38 N·m wrist joints (reference-data §3), ~7x "
+        "eq. 4's torque at the 0.2 rad clip (3 N·m)", src="ours")
+    palm_speed_bound_m_s: float = _f(
+        3.0, lo=0.0, hi=100.0,
+        doc="a measured palm speed above this is not a measurement (the LWR's joint velocity "
+        "limits allow ~2 m/s at the palm)", src="ours (reference-data §3)")
+    palm_angvel_bound_rad_s: float = _f(
+        20.0, lo=0.0, hi=1000.0,
+        doc="a measured palm angular speed above this is not a measurement (sum of the joint "
+        "velocity limits: 18.6 rad/s)", src="ours (reference-data §3)")
+    force_sensor_range_n: float = _f(
+        600.0, lo=0.0, hi=1e5,
+        doc="a processed F/T force above this is not a measurement (a typical flange F/T "
+        "sensor's range, e.g. ±580 N in x, y for an ATI Mini45; the lab's sensor is not named)",
+        src="ours")
+    platform_speed_bound: tuple = _f(
+        (2.0, 2.0, 20.0, 20.0, 20.0), lo=0.0, hi=1e4, length=5,
+        doc="a platform speed above this is not a measurement (m/s, rad/s; a foot moves "
+        "< 0.5 m/s, < 5 rad/s)", src="ours")
+    platform_range_margin: float = _f(
+        0.1, lo=0.0, hi=10.0,
+        doc="a platform coordinate beyond (1 + this) x its joint limit is not a measurement",
+        src="ours")
+    workspace_min_m: tuple = _f(
+        (-1.0, -0.35, 0.08), lo=-10.0, hi=10.0, length=3,
+        doc="lower corner of the box the palms must stay in (world frame); z: 2 cm under the "
+        "table top. The 4A demo trials stay in [-0.73, -0.46] x [0.02, 0.84] x [0.15, 0.39]",
+        src="ours")
+    workspace_max_m: tuple = _f(
+        (-0.1, 1.25, 0.9), lo=-10.0, hi=10.0, length=3,
+        doc="upper corner of the palms' box (world frame)", src="ours")
+    palm_speed_fault_m_s: float = _f(
+        0.6, lo=0.0, hi=10.0,
+        doc="measured palm speed that, held for palm_speed_fault_ticks, stops the robots "
+        "(1.5 x the 0.4 m/s coordinated speed limit; demo trials peak at 0.32 m/s)", src="ours")
+    palm_speed_fault_ticks: int = _f(
+        20, lo=1, hi=100000,
+        doc="ticks in a row over palm_speed_fault_m_s, or chattering, that stop the robots "
+        "(0.1 s)", src="ours")
+    palm_chatter_m_s: float = _f(
+        0.05, lo=0.0, hi=100.0,
+        doc="a palm chatters when its measured velocity changes by more than this from one tick "
+        "to the next, each change against the last (a sampled loop beyond its stability bound "
+        "with the wrench saturated: 0.35 m/s per tick; the default loop's RMS: 0.004)",
+        src="ours (measured on the twin)")
+    joint_limit_margin_deg: float = _f(
+        3.0, lo=0.0, hi=90.0,
+        doc="a joint closer than this to its position limit stops the robots (demo trials keep "
+        ">= 15 deg; a palm driven to x = -0.37 m brings the left elbow to 115 deg of 120)",
+        src="ours (limits: reference-data §3)")
+    joint_speed_fraction: float = _f(
+        0.9, lo=0.0, hi=10.0,
+        doc="a joint faster than this fraction of its velocity limit (VELOCITY_LIMITS_DEG_S) "
+        "stops the robots (demo trials reach 0.65)", src="ours (limits: reference-data §3)")
+    invalid_ticks_to_stop: int = _f(
+        20, lo=1, hi=100000,
+        doc="this many unusable samples in a row latch a safe stop (0.1 s at 200 Hz); fewer only "
+        "hold", src="ours (libfranka-like reflex)")
+    future_tolerance_s: float = _f(
+        0.001, lo=0.0, hi=1.0,
+        doc="a sample time stamped later than the tick's time by more than this is invalid",
+        src="ours")
+
+
+@dataclass(frozen=True)
 class Params:
     """The effective parameter set of the control layer."""
 
@@ -217,6 +307,7 @@ class Params:
     grasp: GraspParams = field(default_factory=GraspParams)
     coordination: CoordinationParams = field(default_factory=CoordinationParams)
     platform: PlatformParams = field(default_factory=PlatformParams)
+    safety: SafetyParams = field(default_factory=SafetyParams)
     sim: SimParams = field(default_factory=SimParams)
 
     @property

@@ -7,12 +7,39 @@ left, +z up. Every value here is a modelling choice or a fact from reference-dat
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from fourarm.params.fields import _f
 
 REF = "reference-data"
 OURS = "ours (modelling choice)"
+
+
+@dataclass(frozen=True)
+class SensorFaultParams:
+    """Injectable sensor faults of the twin (``[sim.faults]``; none by default). Times are
+    trial times (s); a negative time means never."""
+
+    ft_side: str = _f("left", choices=("left", "right", "both"),
+                      doc="the F/T sensor(s) the F/T faults act on", src=OURS)
+    ft_spike_n: tuple = _f((0.0, 0.0, 0.0), lo=-1e7, hi=1e7, length=3,
+                           doc="force added to one raw F/T sample (sensor frame) ...", src=OURS)
+    ft_spike_t_s: float = _f(-1.0, lo=-1.0, hi=1e4, doc="... at this time", src=OURS)
+    ft_drift_n_per_s: tuple = _f((0.0, 0.0, 0.0), lo=-100.0, hi=100.0, length=3,
+                                 doc="bias drift of the raw F/T force from trial time 0 "
+                                 "(sensor frame)", src=OURS)
+    ft_freeze_t_s: float = _f(-1.0, lo=-1.0, hi=1e4,
+                              doc="from this time on the F/T stream repeats its last sample "
+                              "(its time stamp stops)", src=OURS)
+    encoder_side: str = _f("left", choices=("left", "right", "both"),
+                           doc="the platform(s) the encoder glitch and drops act on", src=OURS)
+    encoder_glitch: tuple = _f((0.0, 0.0, 0.0, 0.0, 0.0), lo=-10.0, hi=10.0, length=5,
+                               doc="offset on one platform reading (m, rad) ...", src=OURS)
+    encoder_glitch_t_s: float = _f(-1.0, lo=-1.0, hi=1e4, doc="... at this time", src=OURS)
+    platform_drop_probability: float = _f(
+        0.0, lo=0.0, hi=1.0,
+        doc="each tick, the platform message is lost with this probability (the strategy "
+        "gets the last one, with its old time stamp)", src=OURS)
 
 
 @dataclass(frozen=True)
@@ -90,3 +117,4 @@ class SimParams:
         "start (0: from the start time; > 0: 'in mid-carry')", src=OURS)
     disturbance_duration_s: float = _f(0.0, lo=0.0, hi=1e4, doc="... for this long (0: none)",
                                        src=OURS)
+    faults: SensorFaultParams = field(default_factory=SensorFaultParams)

@@ -76,6 +76,22 @@ class DeviceState(NamedTuple):
     disturbance_trigger_z_m: float  # ... once the object's centre is above this height
     disturbance_duration_s: float  # ... and lasts this long (0: none)
     disturbance_t0_s: float  # state: when it began (NaN: not yet)
+    # sensors' time stamps and injectable faults ([sim.faults], SensorFaultParams)
+    ft_range_n: float  # a raw F/T sample beyond this is dropped by the driver (safety)
+    ft_sample_t_s: np.ndarray  # (2,) state: trial time of each F/T's last accepted sample
+    ft_fault_side: np.ndarray  # (2,) bool: the F/T faults act on this arm
+    ft_spike_n: np.ndarray  # (3,) added to one raw sample ...
+    ft_spike_t_s: float  # ... the first at or after this time (< 0: never)
+    ft_spike_done: bool  # state
+    ft_drift_n_per_s: np.ndarray  # (3,) raw bias drift from trial time 0
+    ft_freeze_t_s: float  # the F/T stream repeats its last sample from then on (< 0: never)
+    encoder_fault_side: np.ndarray  # (2,) bool: the glitch and drops act on this platform
+    encoder_glitch: np.ndarray  # (5,) offset on one platform reading ...
+    encoder_glitch_t_s: float  # ... the first at or after this time (< 0: never)
+    encoder_glitch_done: bool  # state
+    platform_drop_probability: float
+    platform_dropped: np.ndarray  # (2,) bool: this tick's platform message is lost (drawn)
+    platform_sample_t_s: np.ndarray  # (2,) state: trial time of each platform's last message
 
 
 class TwinArrays(NamedTuple):
@@ -124,17 +140,25 @@ def read_arm(tw: TwinArrays, i: int, ft_noise: np.ndarray, x: Sensed,
     """Arm ``i``'s port read: palm pose and twist (world frame), the processed F/T sample
     F_R,m (raw + sensor bias (+ noise ``ft_noise`` (3,) standard normals), minus the tool's
     weight and the estimated bias, filtered ``F_f = (1 - a) F_f + a F`` once per tick, rotated
-    into the world frame and signed as the force on the palm) and the joint angles."""
+    into the world frame and signed as the force on the palm), the joint angles and speeds,
+    and the sample's time stamp (``x.sample_t_s[i]``: that of the F/T sample, the older
+    source). Like a driver, it drops a raw F/T sample beyond the sensor's range (the filter
+    and the time stamp keep their last values). The injected faults of ``[sim.faults]`` act
+    here: a spike, a bias drift, a frozen stream (no new sample, the stamp stops)."""
     dv = tw.dev[0]
+    t = trial_time_s(tw)
     palm_jacobian(tw, i)
     J = dv.jacobian[i]
     qpos, qvel, qadr, dadr = tw.qpos, tw.qvel, dv.arm_qadr, dv.arm_dadr
     vel, angvel, pos = x.palm_velocity_m_s, x.palm_angvel_rad_s, x.palm_position_m
     site_xpos, site_xmat, sensordata = tw.site_xpos, tw.site_xmat, tw.sensordata
     qd = np.empty(7)
+    jv = x.joint_velocity_rad_s
     for c in range(7):
         qd[c] = qvel[dadr[i, c]]
+        jv[i, c] = qd[c]
         joints_rad[i, c] = qpos[qadr[i, c]]
+    x.joints_known = True
     for r in range(6):
         s = 0.0
         for c in range(7):
@@ -153,12 +177,30 @@ def read_arm(tw: TwinArrays, i: int, ft_noise: np.ndarray, x: Sensed,
     noise_std = dv.ft_noise_std_n
     bias, bias_est = dv.ft_sensor_bias_n, dv.ft_bias_estimate_n
     filt = dv.ft_filtered_n[i]
+    faulty = dv.ft_fault_side[i]
+    if faulty and 0.0 <= dv.ft_freeze_t_s <= t:
+        x.sample_t_s[i] = dv.ft_sample_t_s[i]
+        return  # frozen: the last sample again (the processed force as it was)
+    spike = faulty and not dv.ft_spike_done and 0.0 <= dv.ft_spike_t_s <= t
+    raw = np.empty(3)
     for r in range(3):
-        raw = sensordata[fa + r] + bias[i, r]
+        raw[r] = sensordata[fa + r] + bias[i, r]
         if noise_std > 0:
-            raw += noise_std * ft_noise[r]
+            raw[r] += noise_std * ft_noise[r]
+        if faulty:
+            raw[r] += dv.ft_drift_n_per_s[r] * max(t, 0.0)
+            if spike:
+                raw[r] += dv.ft_spike_n[r]
+    if spike and (i == 1 or not dv.ft_fault_side[1]):
+        dv.ft_spike_done = True  # one sample (of each faulty sensor)
+    if math.sqrt(raw[0] ** 2 + raw[1] ** 2 + raw[2] ** 2) > dv.ft_range_n:
+        x.sample_t_s[i] = dv.ft_sample_t_s[i]
+        return  # beyond the sensor's range: not a measurement, dropped
+    for r in range(3):
         g_sensor = site_xmat[fs, 6 + r] * mg  # R^T (0, 0, -m g)
-        filt[r] = (1.0 - alpha) * filt[r] + alpha * (raw + g_sensor - bias_est[i, r])
+        filt[r] = (1.0 - alpha) * filt[r] + alpha * (raw[r] + g_sensor - bias_est[i, r])
+    dv.ft_sample_t_s[i] = t
+    x.sample_t_s[i] = t
     force = x.palm_force_n
     for r in range(3):
         force[i, r] = -(site_xmat[fs, 3 * r] * filt[0] + site_xmat[fs, 3 * r + 1] * filt[1]
@@ -203,14 +245,28 @@ def command_arm(tw: TwinArrays, i: int, force_n: np.ndarray, torque_nm: np.ndarr
 
 @jit
 def read_platforms(tw: TwinArrays, x: Sensed) -> None:
-    """Both platforms' port read: xi and xi_dot (x, y, pitch, roll, yaw; m, rad)."""
+    """Both platforms' port read: xi and xi_dot (x, y, pitch, roll, yaw; m, rad) and their
+    time stamps (``x.sample_t_s[2 + i]``). Injected faults: a lost message (``x`` keeps the
+    last one, with its stamp) and a one-sample encoder glitch."""
     dv = tw.dev[0]
+    t = trial_time_s(tw)
     qpos, qvel, qadr, dadr = tw.qpos, tw.qvel, dv.platform_qadr, dv.platform_dadr
     xi, xi_dot = x.xi, x.xi_dot
+    glitch = not dv.encoder_glitch_done and 0.0 <= dv.encoder_glitch_t_s <= t
     for i in range(2):
+        faulty = dv.encoder_fault_side[i]
+        if faulty and dv.platform_dropped[i]:
+            x.sample_t_s[2 + i] = dv.platform_sample_t_s[i]
+            continue
         for r in range(5):
             xi[i, r] = qpos[qadr[i, r]]
             xi_dot[i, r] = qvel[dadr[i, r]]
+            if faulty and glitch:
+                xi[i, r] += dv.encoder_glitch[r]
+        dv.platform_sample_t_s[i] = t
+        x.sample_t_s[2 + i] = t
+    if glitch:
+        dv.encoder_glitch_done = True
 
 
 @jit

@@ -49,6 +49,8 @@ COLUMNS: tuple[Column, ...] = (
     Column("grasped", "bool", "grasp detected (eq. 12)"),
     Column("coordinated", "bool", "the robots coordinate (modes coordinated or released)"),
     Column("input_valid", "bool", "the tick's sensor sample was usable (else: hold)"),
+    Column("hold_reason", "text", "why the tick held or the robots stopped ('' when they did "
+           "not; fourarm.strategies.safety.REASONS, a code in the compiled log)"),
     *(Column(f"object_{a}", "m", f"object position, world frame, {a}") for a in AXES),
     *(Column(f"object_q{c}", "1", f"object orientation quaternion, {c}") for c in "wxyz"),
     Column("scale_kg", "kg", "the scale's display (filtered)"),
@@ -72,6 +74,7 @@ T_S = COLUMN_INDEX["t_s"]
 GRASPED = COLUMN_INDEX["grasped"]
 COORDINATED_FLAG = COLUMN_INDEX["coordinated"]
 INPUT_VALID = COLUMN_INDEX["input_valid"]
+HOLD_REASON = COLUMN_INDEX["hold_reason"]
 OBJECT_POSITION = COLUMN_INDEX["object_x"]
 OBJECT_QUAT = COLUMN_INDEX["object_qw"]
 SCALE_KG = COLUMN_INDEX["scale_kg"]

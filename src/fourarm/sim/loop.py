@@ -47,6 +47,7 @@ from fourarm.sim.devices import TwinArrays
 from fourarm.sim.ik import solve_palm_pose
 from fourarm.sim.twin import DigitalTwin
 from fourarm.strategies import SharedControl, StrategyState, Telemetry
+from fourarm.strategies.safety import INVALID_RUN, REASONS, reason_name
 from fourarm.strategies.shared_control import telemetry
 from fourarm.strategies.state import (
     COORDINATED,
@@ -70,7 +71,7 @@ class LoopState(NamedTuple):
     s: np.ndarray  # (1,) StrategyState record: the strategy's memory
     x: np.ndarray  # (1,) Sensed record: this tick's readings
     out: np.ndarray  # (1,) TickOutput record: this tick's command and telemetry
-    joints_rad: np.ndarray  # (2, 7) this tick's joint angles
+    joints_rad: np.ndarray  # (2, 7) this tick's joint angles (a view of x's readings)
     foot: np.ndarray  # (2, 5) the operator's foot forces of this tick
     hand: np.ndarray  # (6,) the hands' force and torque on the object
     screws_done: np.ndarray  # (1,) as the operator reports it (logged)
@@ -86,13 +87,18 @@ class LoopState(NamedTuple):
 
 @jit
 def draw_ft_noise(ls: LoopState, rng: np.random.Generator) -> None:
-    """This tick's F/T noise: six standard normals from the twin's stream (only where the
-    sensor model has noise)."""
-    if ls.twin.dev[0].ft_noise_std_n > 0:
+    """This tick's sensor draws from the twin's stream, only where the sensor model has them:
+    six standard normals of F/T noise, and whether each platform message is lost (an
+    injected fault)."""
+    dv = ls.twin.dev[0]
+    if dv.ft_noise_std_n > 0:
         noise = ls.ft_noise
         for i in range(2):
             for r in range(3):
                 noise[i, r] = rng.standard_normal()
+    if dv.platform_drop_probability > 0:
+        for i in range(2):
+            dv.platform_dropped[i] = rng.random() < dv.platform_drop_probability
 
 
 @jit
@@ -123,9 +129,11 @@ def write_percept(ls: LoopState) -> None:
 
 @jit
 def control_half(ls: LoopState) -> None:
-    """Ports read -> strategy tick (or hold) -> joint and platform torques written; then the
-    percept. The F/T noise of the tick is ``ls.ft_noise``."""
+    """Ports read (each sample stamped with the trial time it was taken) -> strategy tick (or
+    hold, or safe stop) -> joint and platform torques written; then the percept. The F/T
+    noise of the tick is ``ls.ft_noise``."""
     tw, x, out, joints = ls.twin, ls.x[0], ls.out[0], ls.joints_rad
+    x.t_s = devices.trial_time_s(tw)
     for i in range(2):
         devices.read_arm(tw, i, ls.ft_noise[i], x, joints)
     devices.read_platforms(tw, x)
@@ -161,6 +169,7 @@ def write_log_row(ls: LoopState) -> None:
     row[L.GRASPED] = 1.0 if out.grasped else 0.0
     row[L.COORDINATED_FLAG] = 1.0 if (mode == COORDINATED or mode == RELEASED) else 0.0
     row[L.INPUT_VALID] = 1.0 if out.input_valid else 0.0
+    row[L.HOLD_REASON] = out.hold_reason
     if obj >= 0:
         xpos, xquat = tw.xpos, tw.xquat
         for r in range(3):
@@ -253,6 +262,8 @@ class TrialLog:
         for c in L.BOOL_COLUMNS:
             d[c] = d[c].astype(bool)
         d["mode"] = np.array(MODE_NAMES, dtype=object)[self.mode_codes[: self.n]]
+        d["hold_reason"] = np.array(REASONS, dtype=object)[
+            d["hold_reason"].astype(np.int64)]
         return d
 
 
@@ -307,10 +318,11 @@ class ClosedLoop:
         self.n_ticks = int(round(max_time_s / self.dt))
         self.tick_count = 0
         self.driver = driver or _per_tick_driver
+        x = empty_sensed()
         self.state = LoopState(
             twin=tw.arrays, k=self.strategy._constants,
             s=record_array(self.strategy.initial_state()),
-            x=empty_sensed(), out=empty_output(), joints_rad=np.zeros((2, 7)),
+            x=x, out=empty_output(), joints_rad=x["joint_position_rad"][0],
             foot=np.zeros((2, 5)), hand=np.zeros(6), screws_done=np.zeros(1),
             uses_hands=hasattr(operator, "hands") and tw.has_object, control_dt_s=self.dt,
             log=np.zeros((self.n_ticks, L.N_COLUMNS)),
@@ -335,6 +347,23 @@ class ClosedLoop:
     def telemetry(self) -> Telemetry:
         """The current tick's telemetry (built from the loop's state on each access)."""
         return telemetry(self.state.s[0], self.state.out[0])
+
+    @property
+    def faulted(self) -> bool:
+        """A latched safe stop is in force (``fault_reason`` says why)."""
+        return int(self.state.s[0].fault_reason) != 0
+
+    @property
+    def fault_reason(self) -> str:
+        """Why the robots stopped ('' while they have not), with the last sample's reason for
+        a run of unusable samples."""
+        s = self.state.s[0]
+        code, detail = int(s.fault_reason), int(s.fault_detail)
+        if code == 0:
+            return ""
+        if code == INVALID_RUN:
+            return f"{reason_name(code)} ({reason_name(detail)})"
+        return reason_name(code)
 
     @property
     def last_tau_m(self) -> np.ndarray:

@@ -150,6 +150,11 @@ class SimPlatform:
         self.twin.data.ctrl[self.foot] = tau_foot
 
 
+def _side_mask(side: str) -> np.ndarray:
+    """(2,) bool: 'left', 'right' or 'both'."""
+    return np.array((side in ("left", "both"), side in ("right", "both")), dtype=np.bool_)
+
+
 class DigitalTwin:
     """The whole set-up. ``control_dt_s`` must be a whole number of physics steps."""
 
@@ -177,6 +182,7 @@ class DigitalTwin:
         self.scale_adr = m.sensor_adr[m.sensor("scale").id]
         flags = disable_flags_view(m)
         s, pp = params.sim, params.platform
+        fl = s.faults
         limit = np.array(pp.joint_limit, dtype=float)
         arms, plats = self.arms, self.platforms
         device = DeviceState(
@@ -215,7 +221,19 @@ class DigitalTwin:
             disturbance_trigger_z_m=(  # above the object's start height (resting on the table)
                 s.table_height_m + s.object_half_size_m[2] + s.disturbance_min_height_m
                 if s.disturbance_min_height_m > 0 else -np.inf),
-            disturbance_duration_s=s.disturbance_duration_s, disturbance_t0_s=np.nan)
+            disturbance_duration_s=s.disturbance_duration_s, disturbance_t0_s=np.nan,
+            ft_range_n=float(params.safety.force_sensor_range_n),
+            ft_sample_t_s=np.full(2, -np.inf),
+            ft_fault_side=_side_mask(fl.ft_side), ft_spike_n=np.array(fl.ft_spike_n, float),
+            ft_spike_t_s=float(fl.ft_spike_t_s), ft_spike_done=False,
+            ft_drift_n_per_s=np.array(fl.ft_drift_n_per_s, float),
+            ft_freeze_t_s=float(fl.ft_freeze_t_s),
+            encoder_fault_side=_side_mask(fl.encoder_side),
+            encoder_glitch=np.array(fl.encoder_glitch, float),
+            encoder_glitch_t_s=float(fl.encoder_glitch_t_s), encoder_glitch_done=False,
+            platform_drop_probability=float(fl.platform_drop_probability),
+            platform_dropped=np.zeros(2, dtype=np.bool_),
+            platform_sample_t_s=np.full(2, -np.inf))
         self.arrays = TwinArrays(
             qpos=d.qpos, qvel=d.qvel, ctrl=d.ctrl, site_xpos=d.site_xpos, site_xmat=d.site_xmat,
             sensordata=d.sensordata, xpos=d.xpos, xquat=d.xquat, xaxis=d.xaxis,

@@ -16,8 +16,9 @@ def arm_command(k: StrategyConstants, s: StrategyState, x: Sensed, i: int,
                 v_desired: np.ndarray, omega_h_world: np.ndarray, speed_limit_m_s: float,
                 dt_s: float, out: TickOutput) -> None:
     """Arm ``i``: bound the desired velocity (speed limit, minimum height), update the damping
-    basis, then F_R,c (eq. 3) and T_R,c with omega_d (eq. 4) into ``out``. The desired palm
-    normal is ``out.palm_normal_desired[i]``."""
+    basis, then F_R,c (eq. 3) and T_R,c with omega_d (eq. 4) into ``out``, each within its
+    safety bound (``safety.force_command_limit_n``, ``torque_command_limit_nm``). The desired
+    palm normal is ``out.palm_normal_desired[i]``."""
     # the fields used, read once
     z, z_min, basis_min = x.palm_position_m[i, 2], k.min_height_m, k.damping_basis_min_speed_m_s
     d1, d2, basis, vel = k.d1_n_s_per_m, k.d2_n_s_per_m, s.damping_dir, x.palm_velocity_m_s[i]
@@ -30,18 +31,21 @@ def arm_command(k: StrategyConstants, s: StrategyState, x: Sensed, i: int,
     v = laws.limit_descent(v, z, z_min, dt_s)
     copy1(v_out[i], v)
     copy1(basis[i], laws.damping_direction(basis[i], v, basis_min))
-    copy1(f_out[i], laws.ds_impedance_force(v, vel, basis[i], d1, d2))
+    force = laws.ds_impedance_force(v, vel, basis[i], d1, d2)
+    copy1(f_out[i], laws.saturate_wrench(force, k.force_command_limit_n))  # safety bound
     torque, omega_d = laws.orientation_command(quat, z_od, omega_h_world, angvel, k_o, d_o,
                                                k_omega, clip)
-    copy1(t_out[i], torque)
+    copy1(t_out[i], laws.saturate_wrench(torque, k.torque_command_limit_nm))
     copy1(w_out[i], omega_d)
 
 
 @jit
-def hold(k: StrategyConstants, x: Sensed, out: TickOutput) -> None:
-    """The safe command on a bad sample: no desired motion, no reflected torque, only damping
-    on whatever feedback is finite (arms: -d2 v, -D_o omega; platforms: -D_M xi_dot, within
-    the effort limits). The state is left as it was."""
+def hold(k: StrategyConstants, x: Sensed, out: TickOutput, free_platforms: bool) -> None:
+    """The safe command on a bad sample or in a safe stop: no desired motion, no reflected
+    torque, only damping on whatever feedback is finite (arms: -d2 v, -D_o omega, within the
+    wrench bounds, finite for any input); platforms: -D_M xi_dot within the effort limits, or
+    no torque at all when ``free_platforms`` (the safe stop frees the feet). The state is left
+    as it was."""
     out.grasped = False
     out.input_valid = False
     out.squeeze_rate_m_s = 0.0
@@ -59,12 +63,25 @@ def hold(k: StrategyConstants, x: Sensed, out: TickOutput) -> None:
     vel, angvel, xi_dot = x.palm_velocity_m_s, x.palm_angvel_rad_s, x.xi_dot
     force, torque, plat = out.force_control_n, out.torque_control_nm, out.platform_torque_command
     d_o, d_m, effort = k.orientation_damping, k.platform_damping, k.effort_limit
+    f, t = np.empty(3), np.empty(3)
     for i in range(2):
+        # damping only on a speed that can be a measurement (finite, within its bound)
+        v_ok = _within(vel[i], k.palm_speed_bound_m_s)
+        w_ok = _within(angvel[i], k.palm_angvel_bound_rad_s)
         for r in range(3):
-            v, w = vel[i, r], angvel[i, r]
-            force[i, r] = -k.d2_n_s_per_m * (v if np.isfinite(v) else 0.0)
-            torque[i, r] = -d_o[r] * (w if np.isfinite(w) else 0.0)
+            f[r] = -k.d2_n_s_per_m * vel[i, r] if v_ok else 0.0
+            t[r] = -d_o[r] * angvel[i, r] if w_ok else 0.0
+        copy1(force[i], laws.saturate_wrench(f, k.force_command_limit_n))
+        copy1(torque[i], laws.saturate_wrench(t, k.torque_command_limit_nm))
         for r in range(5):
             xd = xi_dot[i, r]
-            m = -d_m[r] * (xd if np.isfinite(xd) else 0.0)
-            plat[i, r] = min(max(m, -effort[r]), effort[r])
+            ok = np.isfinite(xd) and abs(xd) <= k.platform_speed_bound[r]
+            m = -d_m[r] * xd if ok else 0.0
+            plat[i, r] = 0.0 if free_platforms else min(max(m, -effort[r]), effort[r])
+
+
+@jit
+def _within(v: np.ndarray, bound: float) -> bool:
+    """A finite 3-vector with norm <= bound."""
+    n2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
+    return np.isfinite(n2) and n2 <= bound * bound

@@ -37,6 +37,7 @@ from fourarm.control.telefunction import (
 from fourarm.jit import as_record
 from fourarm.params.model import Params
 from fourarm.percept import MODE_NAMES
+from fourarm.sim.kinematics import JOINT_LIMITS_DEG, VELOCITY_LIMITS_DEG_S
 
 LEFT, RIGHT = 0, 1
 # modes of Figure 4 (integers in the compiled tick, names in telemetry and logs)
@@ -92,11 +93,33 @@ class StrategyConstants(NamedTuple):
     force_map_coordinated: np.ndarray  # (5, 3) Upsilon_F^C of eqs. 22, 25
     fetch_map: np.ndarray  # (5, 3) Omega_F^C of eq. 23
     window_ticks: int  # n of eq. 12
+    # safety (fourarm.strategies.safety; SafetyParams)
+    force_command_limit_n: float  # bound on ||F_R,c||
+    torque_command_limit_nm: float  # bound on ||T_R,c||
+    quat_norm_tolerance: float  # | |q|^2 - 1 | beyond which a palm quaternion is not a rotation
+    sensor_max_age_s: float  # a sample older than this is stale
+    future_tolerance_s: float  # a sample stamped later than the tick by more is invalid
+    palm_speed_bound_m_s: float
+    palm_angvel_bound_rad_s: float
+    force_sensor_range_n: float
+    platform_range: np.ndarray  # (5,) beyond this a platform reading is invalid
+    platform_speed_bound: np.ndarray  # (5,)
+    workspace_min_m: np.ndarray  # (3,) the palms' box, world frame
+    workspace_max_m: np.ndarray  # (3,)
+    palm_speed_fault_m_s: float
+    palm_speed_fault_ticks: int
+    palm_chatter_m_s: float
+    joint_position_stop_rad: np.ndarray  # (7,) |q| beyond this stops the robots
+    joint_speed_stop_rad_s: np.ndarray  # (7,) |qdot| beyond this stops the robots
+    invalid_ticks_to_stop: int
+
+
+QUAT_NORM_TOLERANCE = 2e-3  # |q|^2 - 1 beyond which a palm quaternion is not a rotation
 
 
 def strategy_constants(p: Params) -> StrategyConstants:
     """The constants of ``p.strategy`` from the parameters."""
-    m, a, g, c = p.mapping, p.arm, p.grasp, p.coordination
+    m, a, g, c, sf = p.mapping, p.arm, p.grasp, p.coordination, p.safety
     f = np.array
     return StrategyConstants(
         force_assistance=bool(p.force_assistance),
@@ -145,6 +168,26 @@ def strategy_constants(p: Params) -> StrategyConstants:
                                                     c.dominant_foot),
         fetch_map=fetch_map(m),
         window_ticks=int(g.window_ticks),
+        force_command_limit_n=float(sf.force_command_limit_n),
+        torque_command_limit_nm=float(sf.torque_command_limit_nm),
+        quat_norm_tolerance=QUAT_NORM_TOLERANCE,
+        sensor_max_age_s=float(p.timing.sensor_max_age_s),
+        future_tolerance_s=float(sf.future_tolerance_s),
+        palm_speed_bound_m_s=float(sf.palm_speed_bound_m_s),
+        palm_angvel_bound_rad_s=float(sf.palm_angvel_bound_rad_s),
+        force_sensor_range_n=float(sf.force_sensor_range_n),
+        platform_range=f(p.platform.joint_limit, dtype=float) * (1.0 + sf.platform_range_margin),
+        platform_speed_bound=f(sf.platform_speed_bound, dtype=float),
+        workspace_min_m=f(sf.workspace_min_m, dtype=float),
+        workspace_max_m=f(sf.workspace_max_m, dtype=float),
+        palm_speed_fault_m_s=float(sf.palm_speed_fault_m_s),
+        palm_speed_fault_ticks=int(sf.palm_speed_fault_ticks),
+        palm_chatter_m_s=float(sf.palm_chatter_m_s),
+        joint_position_stop_rad=np.radians(np.array(JOINT_LIMITS_DEG, dtype=float)
+                                           - sf.joint_limit_margin_deg),
+        joint_speed_stop_rad_s=np.radians(np.array(VELOCITY_LIMITS_DEG_S, dtype=float)
+                                          * sf.joint_speed_fraction),
+        invalid_ticks_to_stop=int(sf.invalid_ticks_to_stop),
     )
 
 
@@ -160,6 +203,17 @@ class StrategyState(NamedTuple):
     center_offset_m: np.ndarray  # (3,) latched centre offset (reading 8)
     fetched: np.ndarray  # (2,) bool: each foot has fetched its robot (Figure 4)
     has_grasped_once: bool
+    # safety (fourarm.strategies.safety)
+    last_t_s: float  # the tick time of the last usable sample (-inf before)
+    last_sample_t_s: np.ndarray  # (4,) its source time stamps (arm L, arm R, platform L, R)
+    invalid_streak: int  # unusable samples in a row
+    palm_over_ticks: np.ndarray  # (2,) int: ticks in a row over palm_speed_fault_m_s
+    palm_last_velocity_m_s: np.ndarray  # (2, 3) the last usable sample's palm velocities
+    palm_last_change_m_s: np.ndarray  # (2, 3) their change at that tick
+    palm_chatter_ticks: np.ndarray  # (2,) int: ticks in a row chattering
+    fault_reason: int  # latched safe stop (0: none; codes of fourarm.strategies.safety)
+    fault_detail: int  # for a run of unusable samples: the last one's reason
+    fault_t_s: float  # when it latched (NaN: never)
 
 
 def initial_state(k) -> np.record:
@@ -169,7 +223,11 @@ def initial_state(k) -> np.record:
         mode=INDIVIDUAL, window_n=np.zeros((2, int(k.window_ticks))), window_count=0,
         window_index=0, damping_dir=np.array(k.palm_normal_desired), distance_latched_m=np.zeros(3),
         center_offset_m=np.zeros(3), fetched=np.zeros(2, dtype=np.bool_),
-        has_grasped_once=False))[0]
+        has_grasped_once=False, last_t_s=-np.inf, last_sample_t_s=np.full(4, -np.inf),
+        invalid_streak=0, palm_over_ticks=np.zeros(2, dtype=np.int64),
+        palm_last_velocity_m_s=np.full((2, 3), np.nan), palm_last_change_m_s=np.zeros((2, 3)),
+        palm_chatter_ticks=np.zeros(2, dtype=np.int64), fault_reason=0,
+        fault_detail=0, fault_t_s=np.nan))[0]
 
 
 def record_array(r: np.record) -> np.ndarray:
@@ -191,6 +249,11 @@ class Sensed(NamedTuple):
     palm_force_n: np.ndarray  # (2, 3) F_R,m of eq. 1, processed (bias, tool gravity, filter)
     xi: np.ndarray  # (2, 5) platform coordinates (x, y, pitch, roll, yaw), m and rad
     xi_dot: np.ndarray  # (2, 5)
+    t_s: float  # the tick's time (s, the clock of the sample times)
+    sample_t_s: np.ndarray  # (4,) when each source was sampled: arm L, arm R, platform L, R
+    joint_position_rad: np.ndarray  # (2, 7) arm joints (used where joints_known)
+    joint_velocity_rad_s: np.ndarray  # (2, 7)
+    joints_known: bool  # the joint readings are given (hardware drivers may omit them)
 
 
 _EMPTY_SENSED = None
@@ -203,7 +266,8 @@ def empty_sensed() -> np.ndarray:
     if _EMPTY_SENSED is None:
         z = np.zeros
         _EMPTY_SENSED = as_record(Sensed(z((2, 3)), z((2, 3)), z((2, 4)), z((2, 3)), z((2, 3)),
-                                         z((2, 5)), z((2, 5)))).dtype
+                                         z((2, 5)), z((2, 5)), 0.0, z(4), z((2, 7)),
+                                         z((2, 7)), False)).dtype
     return np.zeros(1, dtype=_EMPTY_SENSED)
 
 
@@ -228,6 +292,8 @@ class TickOutput(NamedTuple):
     release_distance_m: float  # epsilon_D (nan before the first grasp)
     grasped: bool  # eq. 12
     input_valid: bool  # False when the tick held on a bad sample
+    hold_reason: int  # why the tick held (0: it did not; fourarm.strategies.safety.REASONS)
+    faulted: bool  # a latched safe stop is in force
 
 
 _EMPTY_OUTPUT = None
@@ -240,5 +306,5 @@ def empty_output() -> np.ndarray:
         z = np.zeros
         _EMPTY_OUTPUT = as_record(TickOutput(
             z((2, 3)), z((2, 3)), z((2, 3)), z((2, 3)), z((2, 5)), z((2, 5)), z(2), z(2), z(2),
-            z((2, 3)), z((2, 3)), z(2), 0.0, 0.0, 0.0, False, True)).dtype
+            z((2, 3)), z((2, 3)), z(2), 0.0, 0.0, 0.0, False, True, 0, False)).dtype
     return np.zeros(1, dtype=_EMPTY_OUTPUT)

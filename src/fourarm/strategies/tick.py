@@ -3,7 +3,9 @@ compiled in the closed loop (``fourarm.sim.loop``) and behind the hardware-facin
 :meth:`fourarm.strategies.SharedControl.step`, and as plain Python under
 ``NUMBA_DISABLE_JIT=1``.
 
-The stages, each in its module: grasp detection (eq. 12, ``grasp``), the mode machine
+The stages, each in its module: what the tick trusts and when the robots stop (``safety``:
+a sample that is not a measurement holds; a run of them, or motion beyond a limit, latches a
+safe stop), grasp detection (eq. 12, ``grasp``), the mode machine
 (Figure 4, ``modes``), the desired dynamics of individual control (eqs. 7-13, 23,
 ``individual``) or coordinated control (eqs. 14-25, ``coordinated``), the arm command (eqs. 3-4,
 ``arm``) and the haptic rendering (eqs. 6, 9, 13, 22-25, ``haptics``).
@@ -17,7 +19,7 @@ import numpy as np
 
 from fourarm.control.spatial import copy1, palm_normal
 from fourarm.jit import jit
-from fourarm.strategies import arm, coordinated, grasp, haptics, individual, modes
+from fourarm.strategies import arm, coordinated, grasp, haptics, individual, modes, safety
 from fourarm.strategies.state import (
     COORDINATED,
     FETCHING,
@@ -27,27 +29,6 @@ from fourarm.strategies.state import (
     StrategyState,
     TickOutput,
 )
-
-QUAT_NORM_TOLERANCE = 2e-3  # |q|^2 - 1 beyond which a palm quaternion is not a rotation
-
-
-@jit
-def inputs_valid(x: Sensed, dt_s: float) -> bool:
-    """Every reading finite and both palm quaternions unit (within QUAT_NORM_TOLERANCE)."""
-    pos, vel, angvel, force = (x.palm_position_m, x.palm_velocity_m_s, x.palm_angvel_rad_s,
-                               x.palm_force_n)
-    quat, xi, xi_dot = x.palm_quat_wxyz, x.xi, x.xi_dot
-    acc = dt_s
-    for i in range(2):
-        for r in range(3):
-            acc += pos[i, r] + vel[i, r] + angvel[i, r] + force[i, r]
-        n2 = quat[i, 0] ** 2 + quat[i, 1] ** 2 + quat[i, 2] ** 2 + quat[i, 3] ** 2
-        acc += n2
-        if abs(n2 - 1.0) > QUAT_NORM_TOLERANCE:
-            return False
-        for r in range(5):
-            acc += xi[i, r] + xi_dot[i, r]
-    return math.isfinite(acc)
 
 
 @jit
@@ -61,19 +42,57 @@ def tick_records(k: np.ndarray, s: np.ndarray, x: np.ndarray, dt_s: float,
 @jit
 def hold_records(k: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
     """:func:`fourarm.strategies.arm.hold` on one-element record arrays."""
-    arm.hold(k[0], x[0], out[0])
+    arm.hold(k[0], x[0], out[0], False)
+
+
+@jit
+def reset_records(s: np.ndarray) -> None:
+    """:func:`fourarm.strategies.safety.reset` on a one-element state record array."""
+    safety.reset(s[0])
+
+
+@jit
+def trip_records(s: np.ndarray, reason: int, t_s: float) -> None:
+    """:func:`fourarm.strategies.safety.trip` on a one-element state record array."""
+    safety.trip(s[0], reason, t_s)
 
 
 @jit
 def tick(k: StrategyConstants, s: StrategyState, x: Sensed, dt_s: float,
          out: TickOutput) -> None:
-    """One tick: updates the state ``s`` in place and writes ``out``. On a non-finite reading
-    or a non-unit quaternion it holds (:func:`fourarm.strategies.arm.hold`) and ``s`` is
-    unchanged."""
-    if not inputs_valid(x, dt_s):
-        arm.hold(k, x, out)
+    """One tick: updates the state ``s`` in place and writes ``out``.
+
+    During a latched safe stop it only stops (arms damped, platforms free). On an unusable
+    sample (:func:`fourarm.strategies.safety.check_inputs`) it holds and keeps the strategy's
+    memory, counting the run; ``invalid_ticks_to_stop`` in a row, or measured motion beyond a
+    limit (:func:`~fourarm.strategies.safety.check_motion`), latch the safe stop. The reason
+    is ``out.hold_reason``."""
+    if s.fault_reason != safety.OK:
+        arm.hold(k, x, out, True)
+        out.hold_reason = s.fault_reason
+        out.faulted = True
+        return
+    reason = safety.check_inputs(k, s, x, dt_s)
+    if reason != safety.OK:
+        s.invalid_streak += 1
+        if s.invalid_streak >= k.invalid_ticks_to_stop:
+            safety.latch(s, safety.INVALID_RUN, reason, x.t_s)
+        arm.hold(k, x, out, s.fault_reason != safety.OK)
+        out.hold_reason = reason
+        out.faulted = s.fault_reason != safety.OK
+        return
+    s.invalid_streak = 0
+    safety.accept_sample(s, x)
+    fault = safety.check_motion(k, s, x)
+    if fault != safety.OK:
+        safety.latch(s, fault, fault, x.t_s)
+        arm.hold(k, x, out, True)
+        out.hold_reason = fault
+        out.faulted = True
         return
     out.input_valid = True
+    out.hold_reason = safety.OK
+    out.faulted = False
     quat, force, xi, pos = x.palm_quat_wxyz, x.palm_force_n, x.xi, x.palm_position_m
     f_meas, f_mean = out.force_normal_meas_n, out.force_window_mean_n
     palm_normals = np.empty((2, 3))

@@ -21,7 +21,9 @@ class Observation:
     palm_force_n is F_R,m of eq. 1: the external force the environment applies on each palm,
     world frame, after bias removal, tool-gravity removal and filtering (while a palm presses
     an object it points against the palm normal). ``sample_t_s`` holds the time stamps of the
-    four sources (arm L, arm R, platform L, platform R); None means "fresh now".
+    four sources (arm L, arm R, platform L, platform R), on the clock of ``t_s``; None means
+    "fresh now". The joint readings are optional; given, the safety layer also watches the
+    joints' position and velocity limits.
     """
 
     t_s: float
@@ -33,6 +35,19 @@ class Observation:
     xi: np.ndarray  # (2, 5) platform coordinates (x, y, pitch, roll, yaw), m and rad
     xi_dot: np.ndarray  # (2, 5)
     sample_t_s: np.ndarray | None = None  # (4,)
+    joint_position_rad: np.ndarray | None = None  # (2, 7)
+    joint_velocity_rad_s: np.ndarray | None = None  # (2, 7)
+
+    @classmethod
+    def from_sensed(cls, x) -> Observation:
+        """A copy of a loop's :class:`~fourarm.strategies.state.Sensed` record as an
+        observation (what that tick's strategy step read)."""
+        known = bool(x.joints_known)
+        return cls(float(x.t_s), x.palm_position_m.copy(), x.palm_velocity_m_s.copy(),
+                   x.palm_quat_wxyz.copy(), x.palm_angvel_rad_s.copy(), x.palm_force_n.copy(),
+                   x.xi.copy(), x.xi_dot.copy(), x.sample_t_s.copy(),
+                   x.joint_position_rad.copy() if known else None,
+                   x.joint_velocity_rad_s.copy() if known else None)
 
 
 class _RecordView:
@@ -76,7 +91,7 @@ class Telemetry(_RecordView):
     tick's output, with the mode and fetched feet of the state after it)."""
 
     __slots__ = ("_mode", "_fetched", "hold_reason")
-    FIELDS = ("mode", "grasped", "coordinated", "input_valid", "hold_reason",
+    FIELDS = ("mode", "grasped", "coordinated", "input_valid", "hold_reason", "faulted",
               "force_normal_meas_n", "force_normal_des_n", "force_window_mean_n",
               "attractor_m", "palm_normal_desired", "squeeze_rate_m_s", "self_rotation_rad_s",
               "distance_norm_m", "release_distance_m", "fetched")
@@ -104,6 +119,7 @@ class Telemetry(_RecordView):
 
     grasped = _field("grasped", "eq. 12", bool)
     input_valid = _field("input_valid", "False when the tick held on a bad sample", bool)
+    faulted = _field("faulted", "a latched safe stop is in force (reset needed)", bool)
     force_normal_meas_n = _field("force_normal_meas_n",
                                  "(2,) -F_R,m . z_o, positive when pressing (N)")
     force_normal_des_n = _field("force_normal_des_n", "(2,) F_d of eqs. 11 / 20 (N)")

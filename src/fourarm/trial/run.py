@@ -13,6 +13,8 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 from fourarm.jit import ensure_fresh_caches
 from fourarm.params import STRATEGIES, Params
 from fourarm.progress import progress_bar
@@ -27,6 +29,8 @@ from fourarm.task.monitor import (
 from fourarm.trial.drive import driver_for
 from fourarm.trial.files import VideoWriter, atomic_write, plot_forces, write_parquet
 from fourarm.trial.result import TrialResult
+
+CHUNK_S = 2.0  # ticks run between two looks from Python (progress, done, safe stop)
 
 
 def make_operator(name, p: Params, seed: int = 0):
@@ -47,7 +51,8 @@ def run_trial(p: Params, seed: int = 0, participant: str = "default",
               max_time_s: float = 300.0, progress: bool = False, frame_callback=None,
               frame_every: int = 0, on_loop=None, *, variant: str | None = None
               ) -> TrialResult:
-    """Run one trial; stop at ``max_time_s`` or when the 8 sub-tasks are done.
+    """Run one trial; stop at ``max_time_s``, when the 8 sub-tasks are done, or within 2 s
+    (one chunk of ticks) of a safe stop (then ``metrics['faulted']`` and its reason).
     ``on_loop(loop)`` is called once the loop is built, before the first tick
     (instrumentation: ``fourarm bench`` records the physics inputs there). ``variant``: a
     registered strategy (:mod:`fourarm.strategies.registry`) built on ``p.strategy``."""
@@ -61,12 +66,13 @@ def run_trial(p: Params, seed: int = 0, participant: str = "default",
     t0 = time.perf_counter()
     framing = frame_callback is not None and frame_every > 0
     next_frame = 0  # a frame after ticks 0, frame_every, 2 frame_every, ... (0-based)
+    chunk = max(1, int(round(CHUNK_S / p.timing.control_dt_s)))
     while loop.tick_count < loop.n_ticks:
-        stop = min(loop.n_ticks, loop.tick_count + 400)
+        stop = min(loop.n_ticks, loop.tick_count + chunk)
         if framing:
             stop = min(stop, next_frame + 1)
         loop.advance(stop - loop.tick_count)
-        if getattr(op, "done", False):
+        if getattr(op, "done", False) or loop.faulted:
             break
         if framing and loop.tick_count == next_frame + 1:
             frame_callback(loop)
@@ -85,9 +91,21 @@ def run_trial(p: Params, seed: int = 0, participant: str = "default",
     m["fall_times_s"] = fall_times(log, geom)  # when each counted fall came to rest
     if hasattr(op, "workload_proxies"):
         m["workload_proxies"] = op.workload_proxies()
+    m.update(safety_metrics(log, loop))
     m["sim_time_s"] = loop.tick_count * p.timing.control_dt_s
     m["wall_time_s"] = wall
     return TrialResult(p, seed, participant, log, m, wall)
+
+
+def safety_metrics(log: dict, loop: ClosedLoop) -> dict:
+    """What the safety layer did: ticks held by reason (``holds``), whether the robots went
+    to a safe stop (``faulted``), why and when."""
+    reasons, counts = np.unique(np.asarray(log["hold_reason"], dtype=str), return_counts=True)
+    holds = {str(r): int(c) for r, c in zip(reasons, counts, strict=True) if r}
+    fault_t = float(loop.state.s[0].fault_t_s)
+    return {"holds": holds, "hold_ticks": int(sum(holds.values())),
+            "faulted": loop.faulted, "fault_reason": loop.fault_reason,
+            "fault_t_s": fault_t if loop.faulted else None}
 
 
 def run_trial_to_dir(p: Params, out: Path, seed: int = 0, participant: str = "default",
