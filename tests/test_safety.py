@@ -300,7 +300,7 @@ def test_a_huge_ft_spike_is_dropped_by_the_driver():
 
 
 def test_an_encoder_glitch_holds_one_tick():
-    p = _faulty("U", encoder_side="right", encoder_glitch=(0.0, 0.0, 0.0, 0.6, 0.0),
+    p = _faulty("U", encoder_side="right", encoder_glitch=(0.0, 0.0, 0.0, 1.0, 0.0),
                 encoder_glitch_t_s=1.0)
     m = run_trial(p, max_time_s=2.0).metrics
     assert m["holds"] == {"platform reading beyond its range": 1} and not m["faulted"]

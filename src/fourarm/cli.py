@@ -94,17 +94,11 @@ def cmd_study(args) -> int:
 
 def cmd_report(args) -> int:
     from fourarm.study.questionnaires import write_template
-    from fourarm.study.report import build_report
+    from fourarm.study.report import build_report, load_study
 
     d = Path(args.dir)
-    if not (d / "study.json").exists() or not (d / "metrics.csv").exists():
-        print(f"fourarm: error: {d}: not a study folder (no study.json / metrics.csv)",
-              file=sys.stderr)
-        return 2
+    cfg, _ = load_study(d)  # one line and exit 2 when the folder is not a usable study
     if args.questionnaire_template:
-        import json
-
-        cfg = json.loads((d / "study.json").read_text())
         parts = [f"P{k + 1:02d}" for k in range(cfg["participants"])]
         write_template(Path(args.questionnaire_template), parts, cfg["strategies"])
         print(f"wrote {args.questionnaire_template}")
@@ -216,8 +210,13 @@ def main(argv: list[str] | None = None) -> int:
         if problem:
             print(f"fourarm: error: {problem}", file=sys.stderr)
             return 2
+    from fourarm.study.runner import StudyInterrupted
+
     try:
         return args.func(args)
+    except StudyInterrupted as exc:
+        print(f"fourarm: {exc}", file=sys.stderr)
+        return 130
     except FourArmError as exc:
         print(f"fourarm: error: {exc}", file=sys.stderr)
         return 2

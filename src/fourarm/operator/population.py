@@ -7,7 +7,7 @@ field's ``src``); where no figure exists we say so and give our choice.
 from __future__ import annotations
 
 import dataclasses
-import tomllib
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -15,7 +15,7 @@ import numpy as np
 
 from fourarm.errors import ConfigError
 from fourarm.params.fields import _f
-from fourarm.params.io import _build
+from fourarm.params.io import _build, read_toml
 
 MODEL_NAME = "fourarm-vp"
 MODEL_VERSION = "1.2"
@@ -284,8 +284,17 @@ class ParticipantParams:
     tuning: ParticipantTuning = field(default_factory=ParticipantTuning)
 
 
+NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9 _.+-]{0,63}")
+
+
 def participant_from_dict(data: dict, base: ParticipantParams | None = None):
-    return _build(ParticipantParams, data, "participant.", base or ParticipantParams())
+    """A participant from a dict of fields (any subset); ConfigError names a bad key. The
+    name labels files, plots and tables: letters, digits, space, ``_ . + -``, 64 at most."""
+    pp = _build(ParticipantParams, data, "participant.", base or ParticipantParams())
+    if not NAME_PATTERN.fullmatch(pp.name):
+        raise ConfigError(f"participant.name = {pp.name!r}: use letters, digits, spaces and "
+                          "_ . + - only (at most 64, starting with a letter or digit)")
+    return pp
 
 
 def load_participant(spec: str) -> ParticipantParams:
@@ -296,10 +305,7 @@ def load_participant(spec: str) -> ParticipantParams:
     if not path.exists():
         raise ConfigError(f"--participant {spec!r}: expected 'default', 'scripted' or a TOML "
                           "file of participant parameters")
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"--participant {spec}: not valid TOML ({exc})") from None
+    data = read_toml(path, "--participant")
     data.setdefault("name", path.stem)
     return participant_from_dict(data)
 

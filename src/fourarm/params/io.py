@@ -139,19 +139,33 @@ def _check_consistency(p: Params) -> None:
         raise ConfigError(problems[0])
 
 
+def read_toml(path: str | Path, what: str) -> dict:
+    """The TOML file at ``path`` as a dict; ConfigError (one line, naming ``what``, e.g.
+    ``--config``) when it is missing, a folder, unreadable, not UTF-8 text or not TOML."""
+    path = Path(path)
+    if path.is_dir():
+        raise ConfigError(f"{what} {path}: is a folder; give a TOML file")
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise ConfigError(f"{what} {path}: cannot read ({exc.strerror or exc})") from None
+    if b"\x00" in raw:
+        raise ConfigError(f"{what} {path}: a binary file, not TOML text")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{what} {path}: not UTF-8 text (byte {exc.start})") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{what} {path}: not valid TOML ({exc})") from None
+
+
 def load_params(path: str | Path | None = None, strategy: str | None = None) -> Params:
     """Defaults, then the TOML file at ``path`` (if any), then ``strategy`` (if given)."""
     data: dict = {}
     if path is not None:
-        path = Path(path)
-        try:
-            text = path.read_text(encoding="utf-8")
-        except OSError as exc:
-            raise ConfigError(f"--config {path}: cannot read ({exc.strerror})") from None
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigError(f"--config {path}: not valid TOML ({exc})") from None
+        data = read_toml(path, "--config")
     if strategy is not None:
         if strategy not in STRATEGIES:
             raise ConfigError(

@@ -248,12 +248,14 @@ class SafetyParams:
         "sensor's range, e.g. ±580 N in x, y for an ATI Mini45; the lab's sensor is not named)",
         src="ours")
     platform_speed_bound: tuple = _f(
-        (2.0, 2.0, 20.0, 20.0, 20.0), lo=0.0, hi=1e4, length=5,
+        (5.0, 5.0, 100.0, 100.0, 100.0), lo=0.0, hi=1e4, length=5,
         doc="a platform speed above this is not a measurement (m/s, rad/s; a foot moves "
-        "< 0.5 m/s, < 5 rad/s)", src="ours")
+        "< 0.5 m/s, < 5 rad/s; the twin's light foot plate bounces off its end stops at up to "
+        "~30 rad/s)", src="ours")
     platform_range_margin: float = _f(
-        0.1, lo=0.0, hi=10.0,
-        doc="a platform coordinate beyond (1 + this) x its joint limit is not a measurement",
+        1.0, lo=0.0, hi=10.0,
+        doc="a platform coordinate beyond (1 + this) x its joint limit is not a measurement "
+        "(the twin's soft roll and yaw end stops give way by up to 60 % under the feet)",
         src="ours")
     workspace_min_m: tuple = _f(
         (-1.0, -0.35, 0.08), lo=-10.0, hi=10.0, length=3,

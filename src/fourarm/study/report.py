@@ -166,6 +166,25 @@ def failed_trials(out: Path) -> list[tuple[str, str]]:
     return rows
 
 
+def faulted_trials(df) -> list[dict]:
+    """Scored trials in which the robots went to a safe stop (``metrics.csv`` column
+    ``faulted``), with the reason from their ``metrics.json``."""
+    if "faulted" not in df:
+        return []
+    rows = []
+    for _, r in df[df["faulted"].astype(str).str.lower() == "true"].iterrows():
+        key = f"{r['participant']}_{r['strategy']}"
+        reason = "safe stop"
+        f = Path(df.attrs.get("out", ".")) / "trials" / key / "metrics.json"
+        try:
+            m = json.loads(f.read_text())
+            reason = f"safe stop at {m['fault_t_s']:.2f} s: {m['fault_reason']}"
+        except (OSError, ValueError, KeyError, TypeError):
+            pass
+        rows.append({"trial": key, "reason": reason})
+    return rows
+
+
 def _img(path: Path) -> str:
     data = base64.b64encode(path.read_bytes()).decode("ascii")
     return f'<img alt="{html.escape(path.stem)}" src="data:image/png;base64,{data}">'
@@ -179,14 +198,41 @@ def _fmt(v, nd=3):
     return html.escape(str(v))
 
 
+def load_study(out: Path):
+    """(study.json, metrics.csv as a DataFrame) of a study folder; ConfigError (one line)
+    when either is missing, damaged, empty or lacks the expected columns."""
+    from fourarm.errors import ConfigError
+    from fourarm.study.runner import METRIC_COLUMNS
+    from fourarm.trial.folder import read_json
+
+    out = Path(out)
+    cfg, why = read_json(out / "study.json")
+    if why or not isinstance(cfg, dict) or not isinstance(cfg.get("strategies"), list):
+        raise ConfigError(f"{out}: not a study folder ({why or 'study.json malformed'})")
+    path = out / "metrics.csv"
+    if not path.is_file():
+        raise ConfigError(f"{out}: no metrics.csv (run or resume the study first)")
+    try:
+        df = pd.read_csv(path)
+    except (pd.errors.EmptyDataError, pd.errors.ParserError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{path}: empty or not a CSV table ({type(exc).__name__}); "
+                          "rebuild it with fourarm study --resume") from None
+    missing = [c for c in METRIC_COLUMNS if c not in df.columns and c != "faulted"]
+    if missing:
+        raise ConfigError(f"{path}: lacks the columns {', '.join(missing[:4])}; rebuild it with "
+                          "fourarm study --resume")
+    if df.empty:
+        raise ConfigError(f"{path}: no scored trial to report")
+    return cfg, df
+
+
 def build_report(out: Path, questionnaires: Path | None = None) -> dict:
     """Statistics, figures and report.html of the study in ``out``."""
     from fourarm.study.stats import analyse
 
     out = Path(out)
-    cfg = json.loads((out / "study.json").read_text())
+    cfg, df = load_study(out)
     strategies = cfg["strategies"]
-    df = pd.read_csv(out / "metrics.csv")
     stats = analyse(df, strategies)
     stats["participants"] = {"kind": "virtual", "model": cfg.get("participant_model"),
                              "model_version": cfg.get("participant_model_version"),
@@ -211,6 +257,8 @@ def build_report(out: Path, questionnaires: Path | None = None) -> dict:
                                 for s, (w, b, m) in
                                 figure_8_representatives(out, df, strategies, figs).items()}
     stats["failed_trials"] = [{"trial": k, "reason": r} for k, r in failed_trials(out)]
+    df.attrs["out"] = str(out)
+    stats["faulted_trials"] = faulted_trials(df)
     (out / "stats.json").write_text(json.dumps(stats, indent=2) + "\n")
     figure_11(df, strategies, stats, figs / "fig11_task.png")
     figure_12(df, strategies, stats, figs / "fig12_forces.png")
@@ -256,6 +304,14 @@ def _write_html(out, cfg, df, stats, figs):
                        f"<th>reason</th></tr>{items}</table>")
     else:
         failed_html = "<p>No trial failed.</p>"
+    faulted = stats.get("faulted_trials", [])
+    if faulted:
+        items = "".join(f"<tr><td>{html.escape(f['trial'])}</td><td>{html.escape(f['reason'])}"
+                        f"</td></tr>" for f in faulted)
+        failed_html += (f"<h2>Trials ended by a safe stop ({len(faulted)})</h2><p>Scored as "
+                        "measured up to the stop (the robots held, the platforms were freed, "
+                        "the trial ended).</p><table><tr><th>trial</th><th>reason</th></tr>"
+                        f"{items}</table>")
     rep = stats.get("figure_8_trials", {})
     rep_html = ("<p>Figure 8 analogs: per strategy the trial whose success is nearest the "
                 "strategy's median (" + html.escape(", ".join(

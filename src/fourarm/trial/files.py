@@ -170,7 +170,7 @@ def plot_forces_log(log: dict, path: Path, title: str, fall_times_s=()) -> None:
     axes[2].set_yticks([0, 0.5, 1])
     axes[2].set_xlabel("time [s]")
     axes[2].legend(loc="upper right", fontsize=8)
-    fig.suptitle(title)
+    fig.suptitle(title.replace("$", r"\$"))  # literal text, never maths
     # fixed margins: tight_layout measures every text box, a third of the figure's cost
     fig.subplots_adjust(left=0.08, right=0.98, bottom=0.08, top=0.93, hspace=0.12)
     atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import sys
 import time
 from pathlib import Path
@@ -28,6 +29,7 @@ from fourarm.task.monitor import (
 )
 from fourarm.trial.drive import driver_for
 from fourarm.trial.files import VideoWriter, atomic_write, plot_forces, write_parquet
+from fourarm.trial.folder import check_out_dir, replace_dir, write_manifest
 from fourarm.trial.result import TrialResult
 
 CHUNK_S = 2.0  # ticks run between two looks from Python (progress, done, safe stop)
@@ -111,31 +113,46 @@ def safety_metrics(log: dict, loop: ClosedLoop) -> dict:
 def run_trial_to_dir(p: Params, out: Path, seed: int = 0, participant: str = "default",
                      max_time_s: float = 300.0, video: bool = False,
                      progress: bool = False, rerun: bool = False,
-                     on_loop=None, *, variant: str | None = None) -> TrialResult:
+                     on_loop=None, *, variant: str | None = None,
+                     spec: dict | None = None) -> TrialResult:
+    """Run one trial into the folder ``out`` (:mod:`fourarm.trial.folder`): the path and the
+    participant are checked before anything runs; the files are written into a temporary
+    sibling, with ``spec.json`` (a study's trial spec, if given) and the manifest last, and
+    the folder replaces ``out`` as a whole."""
+    from fourarm.operator.population import load_participant
+
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    if isinstance(participant, str) and participant not in ("default", "scripted"):
+        participant = load_participant(participant)  # a bad file fails here, nothing written
+    tmp = check_out_dir(out)
     vw = None
-    cb, every = None, 0
-    if video:
-        vw = VideoWriter(out / "trial.mp4")
-        cb, every = vw, int(round(1.0 / (25 * p.timing.control_dt_s)))
     try:
+        cb, every = None, 0
+        if video:
+            vw = VideoWriter(tmp / "trial.mp4")
+            cb, every = vw, int(round(1.0 / (25 * p.timing.control_dt_s)))
         result = run_trial(p, seed, participant, max_time_s, progress, cb, every, on_loop,
                            variant=variant)
+        if vw is not None:
+            vw.close()
+            vw = None
+        write_parquet(result, tmp / "trial.parquet")
+        atomic_write(tmp / "metrics.json",
+                     lambda t: t.write_text(json.dumps(result.metrics, indent=2) + "\n"))
+        plot_forces(result, tmp / "forces.png")
+        if rerun:
+            from fourarm.sim.recording import write_rerun
+
+            write_rerun(result, tmp / "trial.rrd")
+        if spec is not None:
+            (tmp / "spec.json").write_text(json.dumps(spec) + "\n")
+        write_manifest(tmp, spec, len(result.log["t_s"]))
+        replace_dir(tmp, out)
     except BaseException:
         if vw is not None:
             vw.close(ok=False)
+        shutil.rmtree(tmp, ignore_errors=True)
         raise
-    if vw is not None:
-        vw.close()
-    write_parquet(result, out / "trial.parquet")
-    atomic_write(out / "metrics.json",
-                  lambda t: t.write_text(json.dumps(result.metrics, indent=2) + "\n"))
-    plot_forces(result, out / "forces.png")
-    if rerun:
-        from fourarm.sim.recording import write_rerun
-
-        write_rerun(result, out / "trial.rrd")
     return result
 
 
