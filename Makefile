@@ -2,7 +2,7 @@
 PYTHON ?= python3
 UV := $(shell command -v uv 2>/dev/null || echo "$(PYTHON) -m uv")
 
-.PHONY: setup demo test lint bench
+.PHONY: setup demo test lint bench fuzz
 
 setup:
 	@$(UV) --version >/dev/null 2>&1 || $(PYTHON) -m pip install --quiet uv
@@ -21,3 +21,7 @@ lint: setup
 
 bench: setup
 	$(UV) run --locked fourarm bench
+
+# the full property tests: 10,000 observations per strategy (make test runs 800)
+fuzz: setup
+	FOURARM_FUZZ_EXAMPLES=500 $(UV) run --locked pytest tests/test_safety_fuzz.py tests/test_bad_input.py -k "fuzz or envelope"

@@ -99,7 +99,9 @@ def cmd_report(args) -> int:
     d = Path(args.dir)
     cfg, _ = load_study(d)  # one line and exit 2 when the folder is not a usable study
     if args.questionnaire_template:
-        parts = [f"P{k + 1:02d}" for k in range(cfg["participants"])]
+        from fourarm.operator.population import participant_label
+
+        parts = [participant_label(k) for k in range(cfg["participants"])]
         write_template(Path(args.questionnaire_template), parts, cfg["strategies"])
         print(f"wrote {args.questionnaire_template}")
         return 0

@@ -48,23 +48,88 @@ def write_template(path: Path, participants: list[str], strategies: list[str]) -
                 w.writerow([p, s, *[""] * len(ITEM_COLUMNS)])
 
 
-def read_answers(path: Path) -> pd.DataFrame:
+def _parse_item(text: str) -> float:
+    """A Likert answer: '' -> NaN (not answered), '1'..'5' (or '3.0') -> the number; anything
+    else raises ValueError."""
+    t = text.strip()
+    if not t:
+        return np.nan
+    v = float(t)
+    if v not in (1.0, 2.0, 3.0, 4.0, 5.0):
+        raise ValueError(t)
+    return v
+
+
+def read_answers(path: Path, participants: list[str] | None = None,
+                 strategies: list[str] | None = None) -> pd.DataFrame:
+    """The answers CSV as a table (items as floats, NaN where not answered). Raises
+    ConfigError with the file's line number for: an unreadable, binary, empty or header-only
+    file; missing or repeated columns; a value that is not 1-5; a participant or strategy that
+    is not in the study (when ``participants`` / ``strategies`` are given; strategies are
+    case-sensitive: 'u+f' is not 'U+F'); a row with no answer at all (an unfilled template);
+    the same participant and strategy answered twice (identical or not)."""
+    what = f"--questionnaires {path}"
     try:
-        df = pd.read_csv(path)
-    except (OSError, pd.errors.ParserError) as exc:
-        raise ConfigError(f"--questionnaires {path}: cannot read ({exc})") from None
-    missing = [c for c in ["participant", "strategy", *ITEM_COLUMNS] if c not in df.columns]
+        raw = Path(path).read_bytes()
+    except OSError as exc:
+        raise ConfigError(f"{what}: cannot read ({exc.strerror or exc})") from None
+    if b"\x00" in raw:
+        raise ConfigError(f"{what}: a binary file, not a CSV table")
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{what}: not UTF-8 text (byte {exc.start})") from None
+    reader = csv.reader(text.splitlines())
+    header = next(reader, None)
+    if not header or not any(h.strip() for h in header):
+        raise ConfigError(f"{what}: empty file (expected a header line and one row per "
+                          "participant and strategy)")
+    header = [h.strip() for h in header]
+    repeated = sorted({h for h in header if header.count(h) > 1})
+    if repeated:
+        raise ConfigError(f"{what}: column {repeated[0]} appears twice in the header")
+    need = ["participant", "strategy", *ITEM_COLUMNS]
+    missing = [c for c in need if c not in header]
     if missing:
-        raise ConfigError(f"--questionnaires {path}: missing columns {', '.join(missing[:5])}"
+        raise ConfigError(f"{what}: missing columns {', '.join(missing[:5])}"
                           + (" ..." if len(missing) > 5 else ""))
-    vals = df[ITEM_COLUMNS]
-    bad = ~vals.isin([1, 2, 3, 4, 5]) & vals.notna()
-    if bad.any().any():
-        col = bad.any()[bad.any()].index[0]
-        row = int(bad[col].to_numpy().nonzero()[0][0]) + 2
-        raise ConfigError(f"--questionnaires {path}: {col} on line {row} = "
-                          f"{df.loc[row - 2, col]!r}, expected 1-5")
-    return df
+    col = {c: header.index(c) for c in need}
+    rows, seen = [], {}
+    for cells in reader:
+        line = reader.line_num
+        if not any(c.strip() for c in cells):
+            continue  # a blank line
+        cells = cells + [""] * (len(header) - len(cells))
+        pid, strat = cells[col["participant"]].strip(), cells[col["strategy"]].strip()
+        if participants is not None and pid not in participants:
+            raise ConfigError(f"{what}: line {line}: participant {pid!r} is not in this study "
+                              f"({participants[0]}..{participants[-1]})")
+        if strategies is not None and strat not in strategies:
+            raise ConfigError(f"{what}: line {line}: strategy {strat!r} is not one of "
+                              f"{', '.join(strategies)} (case matters)")
+        values = []
+        for c in ITEM_COLUMNS:
+            try:
+                values.append(_parse_item(cells[col[c]]))
+            except ValueError:
+                raise ConfigError(f"{what}: {c} on line {line} = {cells[col[c]].strip()!r}, "
+                                  "expected 1-5") from None
+        if all(np.isnan(v) for v in values):
+            raise ConfigError(f"{what}: line {line} ({pid}, {strat}) has no answer at all "
+                              "(an unfilled template row?)")
+        key = (pid, strat)
+        if key in seen:
+            first, old = seen[key]
+            same = all((np.isnan(a) and np.isnan(b)) or a == b for a, b in zip(old, values,
+                                                                                strict=True))
+            kind = "repeats" if same else "contradicts"
+            raise ConfigError(f"{what}: line {line} {kind} line {first} ({pid}, {strat}); "
+                              "keep one row per participant and strategy")
+        seen[key] = (line, values)
+        rows.append([pid, strat, *values])
+    if not rows:
+        raise ConfigError(f"{what}: a header but no answers")
+    return pd.DataFrame(rows, columns=["participant", "strategy", *ITEM_COLUMNS])
 
 
 def score(df: pd.DataFrame) -> tuple[pd.DataFrame, dict]:

@@ -238,10 +238,12 @@ def build_report(out: Path, questionnaires: Path | None = None) -> dict:
                              "model_version": cfg.get("participant_model_version"),
                              "n": int(df["participant"].nunique())}
     if questionnaires is not None:
+        from fourarm.operator.population import participant_label
         from fourarm.study.questionnaires import SCORE_COLUMNS, read_answers, score
         from fourarm.study.stats import study_one, study_two
 
-        scores, alphas = score(read_answers(questionnaires))
+        parts = [participant_label(k) for k in range(int(cfg.get("participants", 0)))]
+        scores, alphas = score(read_answers(questionnaires, parts or None, strategies))
 
         stats["questionnaires"] = {"cronbach_alpha": alphas, "study_I": {}, "study_II": {}}
         for c in SCORE_COLUMNS:

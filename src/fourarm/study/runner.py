@@ -312,6 +312,8 @@ def _run_ray(args: list, address: str, workers: int | None, tick) -> list[dict]:
     started_here = False
     if not ray.is_initialized():
         if address == "local":
+            # no dashboard; Ray's token authentication is on by default (Ray cannot be bound
+            # to loopback only: docs/reliability.md, "Ray and the network")
             ray.init(num_cpus=workers or os.cpu_count() or 1, include_dashboard=False,
                      log_to_driver=False)
         else:
