@@ -28,8 +28,9 @@ from fourarm.jit import jit, specialized
 from fourarm.operator import planner
 from fourarm.operator.participant import participant_tick
 from fourarm.params import STRATEGIES, load_params
-from fourarm.sim import devices, native
+from fourarm.sim import native
 from fourarm.sim.devices import TwinArrays
+from fourarm.sim.replay import step_inputs
 
 
 def _cpu_model() -> str:
@@ -176,22 +177,6 @@ def bench_compiled_tick(seconds: float) -> float:
     return float(np.median(np.array(samples[100:])) / 1e3)
 
 
-@jit
-def replay_inputs(tw: TwinArrays, inputs: np.ndarray, n_ticks: int) -> None:
-    """Bare physics: the recorded ``ctrl`` and object wrench of each tick, then one control
-    period of ``mj_step`` calls (``devices.step_physics``), nothing else (the floor ``fourarm
-    bench`` compares a trial against)."""
-    nu = tw.ctrl.shape[0]
-    obj = tw.dev[0].object_body
-    for k in range(n_ticks):
-        for r in range(nu):
-            tw.ctrl[r] = inputs[k, r]
-        if obj >= 0:
-            for r in range(6):
-                tw.xfrc_applied[obj, r] = inputs[k, nu + r]
-        devices.step_physics(tw)
-
-
 def _twin_on(tw, data, holder) -> TwinArrays:
     """The twin's arrays over another ``MjData`` of the same model."""
     holder.setdefault("pairs", []).append(native.register(tw.model, data))
@@ -212,7 +197,7 @@ def _trial_against_physics(p, d: Path, k: int, max_time_s: float) -> dict:
 
     def record(loop):
         cap["data0"] = copy.copy(loop.twin.data)
-        cap["inputs"] = loop.record_inputs()
+        cap["inputs"] = loop.record_inputs()  # the trial records them already (replay)
         cap["loop"] = loop
 
     t0 = time.perf_counter()
@@ -222,10 +207,10 @@ def _trial_against_physics(p, d: Path, k: int, max_time_s: float) -> dict:
     n_ticks = loop.log.n
     tw, d0 = loop.twin, cap["data0"]
     warm = copy.copy(d0)
-    replay_inputs(_twin_on(tw, warm, cap), cap["inputs"], 1)  # load the compiled code
+    step_inputs(_twin_on(tw, warm, cap), cap["inputs"], 0, 1)  # load the compiled code
     arrays = _twin_on(tw, d0, cap)
     t0 = time.perf_counter()
-    replay_inputs(arrays, cap["inputs"], n_ticks)
+    step_inputs(arrays, cap["inputs"], 0, n_ticks)
     physics = time.perf_counter() - t0
     sim_s = n_ticks * p.timing.control_dt_s
     return {"trial_sim_s": sim_s, "trial_wall_s": trial_wall, "physics_wall_s": physics,

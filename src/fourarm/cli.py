@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from fourarm import __version__
-from fourarm.errors import FourArmError
+from fourarm.errors import ConfigError, FourArmError
 from fourarm.params import STRATEGIES, load_params, params_to_json, params_to_toml
 
 EXIT_FAULTED = 3  # `run`: the trial ran, but the robots went to a safe stop
@@ -111,6 +111,50 @@ def cmd_report(args) -> int:
     return 0
 
 
+def cmd_play(args) -> int:
+    from fourarm.play.session import play, timing_lines
+    from fourarm.strategies import registry
+
+    if (args.no_viewer or args.fast) and not args.keys:
+        raise ConfigError("--no-viewer and --fast need --keys FILE (a live session needs the "
+                          "view and the wall clock)")
+    strategy = registry.get(args.strategy)
+    p = load_params(args.config, strategy.base)
+    out = Path(args.out or f"out/play_{strategy.name}_{args.device}")
+    result, timing = play(p, out, args.device, args.max_time_s, keys=args.keys,
+                          viewer=not args.no_viewer, other_foot=args.other_foot,
+                          human_foot=args.foot, fast=args.fast, seed=args.seed,
+                          variant=strategy.name)
+    m = result.metrics
+    print(f"{strategy.name} ({m['participant']}): {m['subtasks_completed']}/8 sub-tasks, falls "
+          f"{m['falls']}, success {m['success']:.3f}, wrote {out}/")
+    print(timing_lines(timing))
+    return EXIT_FAULTED if m["faulted"] else 0
+
+
+def cmd_replay(args) -> int:
+    from fourarm.play import replay as rpl
+    from fourarm.sim.replay import Replay
+
+    d = Path(args.dir)
+    if not (args.viewer or args.video or args.rerun):
+        raise ConfigError("replay: choose at least one of --viewer, --video OUT.mp4, "
+                          "--rerun OUT.rrd")
+    rp = Replay(d)  # one line when the trial has no stored states
+    if args.rerun:
+        rpl.rerun_file(d, Path(args.rerun))
+        print(f"wrote {args.rerun}")
+    if args.video:
+        n = rpl.video(rp, Path(args.video))
+        print(f"wrote {args.video} ({n} frames)")
+    if args.viewer:
+        from fourarm.play.session import check_display
+
+        check_display()
+        rpl.viewer(rp)
+    return 0
+
+
 def cmd_bench(args) -> int:
     from fourarm.bench import main_bench
 
@@ -181,6 +225,35 @@ def build_parser() -> argparse.ArgumentParser:
                     help="write an empty answer sheet for this study and exit")
     sp.set_defaults(func=cmd_report)
 
+    sl = sub.add_parser("play", help="a person in the loop: drive the platforms with a "
+                        "keyboard, gamepad or SpaceMouse, live 3D view; writes the trial files")
+    sl.add_argument("--strategy", required=True, metavar="S",
+                    help=f"{', '.join(STRATEGIES)} or a registered variant")
+    sl.add_argument("--device", default="keyboard", choices=("keyboard", "gamepad",
+                                                              "spacemouse"))
+    sl.add_argument("--out", metavar="DIR")
+    sl.add_argument("--max-time-s", type=_positive_float, default=300.0)
+    sl.add_argument("--config", metavar="FILE")
+    sl.add_argument("--seed", type=_positive_int, default=0)
+    sl.add_argument("--other-foot", choices=("virtual",), default=None,
+                    help="a virtual participant's leg drives the foot you do not")
+    sl.add_argument("--foot", choices=("left", "right"), default="right",
+                    help="the foot you drive with --other-foot virtual")
+    sl.add_argument("--keys", metavar="FILE",
+                    help="timed key presses ('<t_s> <key> down|up' per line) instead of a "
+                         "live keyboard")
+    sl.add_argument("--no-viewer", action="store_true", help="no 3D view (with --keys)")
+    sl.add_argument("--fast", action="store_true",
+                    help="virtual time: as fast as the machine runs (with --keys)")
+    sl.set_defaults(func=cmd_play)
+
+    sy = sub.add_parser("replay", help="a recorded trial again, exactly, from its stored states")
+    sy.add_argument("dir")
+    sy.add_argument("--viewer", action="store_true", help="MuJoCo's viewer at real time")
+    sy.add_argument("--video", metavar="OUT.mp4", help="an MP4 (offscreen rendering)")
+    sy.add_argument("--rerun", metavar="OUT.rrd", help="a Rerun recording")
+    sy.set_defaults(func=cmd_replay)
+
     sb = sub.add_parser("bench", help="speed: strategy tick, participant, trial vs physics, study")
     sb.add_argument("--json", action="store_true")
     sb.add_argument("--quick", action="store_true", help="a reduced run in seconds")
@@ -207,7 +280,7 @@ def _check_mujoco_gl() -> str | None:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    if args.command in ("run", "demo", "study", "bench"):
+    if args.command in ("run", "demo", "study", "bench", "play", "replay"):
         problem = _check_mujoco_gl()
         if problem:
             print(f"fourarm: error: {problem}", file=sys.stderr)

@@ -374,8 +374,11 @@ class ClosedLoop:
         return percept_from_buffer(self.state.percept)
 
     def record_inputs(self) -> np.ndarray:
-        """Record every tick's ``ctrl`` (nu) and object wrench (6) from now on (benchmarks:
-        replaying them with bare ``mj_step`` is the trial's physics floor)."""
+        """Record every tick's ``ctrl`` (nu) and object wrench (6) from now on (the exact
+        replay of :mod:`fourarm.sim.replay`; replaying them with bare ``mj_step`` is also the
+        trial's physics floor in ``fourarm bench``). Returns the (n_ticks, nu + 6) array."""
+        if self.state.inputs.shape[0] == self.n_ticks:  # already recording
+            return self.state.inputs
         inputs = np.zeros((self.n_ticks, self.twin.model.nu + 6))
         self.state = self.state._replace(inputs=inputs)
         self.log = TrialLog(self.state)

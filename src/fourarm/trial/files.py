@@ -212,3 +212,24 @@ class VideoWriter:
             self.tmp.unlink(missing_ok=True)
 
 
+
+
+def read_trial_params(trial_dir: Path):
+    """(Params, seed) of a recorded trial, from its ``trial.parquet`` metadata (the full
+    effective configuration as TOML); ConfigError when the folder holds no readable trial."""
+    import tomllib
+
+    import pyarrow.parquet as pq
+
+    from fourarm.errors import ConfigError
+    from fourarm.params import params_from_dict
+
+    path = Path(trial_dir) / "trial.parquet"
+    try:
+        meta = pq.read_schema(path).metadata or {}
+        config = tomllib.loads(meta[b"fourarm.config_toml"].decode())
+        seed = int(meta[b"fourarm.seed"])
+    except (OSError, KeyError, ValueError) as exc:
+        raise ConfigError(f"{trial_dir}: no readable trial.parquet ({type(exc).__name__})") \
+            from None
+    return params_from_dict(config), seed

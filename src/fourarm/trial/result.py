@@ -15,3 +15,4 @@ class TrialResult:
     log: dict
     metrics: dict
     wall_s: float
+    recording: object = None  # fourarm.sim.replay.Recording: what replays the trial exactly

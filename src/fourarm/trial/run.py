@@ -20,6 +20,7 @@ from fourarm.jit import ensure_fresh_caches
 from fourarm.params import STRATEGIES, Params
 from fourarm.progress import progress_bar
 from fourarm.sim.loop import ClosedLoop
+from fourarm.sim.replay import REPLAY_FILE, Recording
 from fourarm.task.metrics import trial_metrics
 from fourarm.task.monitor import (
     current_subtask,
@@ -61,15 +62,16 @@ def run_trial(p: Params, seed: int = 0, participant: str = "default",
     op = make_operator(participant, p, seed)
     loop = ClosedLoop(p, op, seed=seed, max_time_s=max_time_s, driver=driver_for(op),
                       variant=variant)
+    recording = Recording(loop)
     if on_loop is not None:
         on_loop(loop)
-    participant = getattr(op, "name", str(participant))
     show = progress_bar(f"{p.strategy:>3}") if progress else None
     t0 = time.perf_counter()
     framing = frame_callback is not None and frame_every > 0
     next_frame = 0  # a frame after ticks 0, frame_every, 2 frame_every, ... (0-based)
     chunk = max(1, int(round(CHUNK_S / p.timing.control_dt_s)))
     while loop.tick_count < loop.n_ticks:
+        recording.keyframe()
         stop = min(loop.n_ticks, loop.tick_count + chunk)
         if framing:
             stop = min(stop, next_frame + 1)
@@ -83,7 +85,15 @@ def run_trial(p: Params, seed: int = 0, participant: str = "default",
             show(loop.tick_count, loop.n_ticks)
     if show:
         show(loop.n_ticks, loop.n_ticks)
-    wall = time.perf_counter() - t0
+    return trial_result(loop, op, p, seed, time.perf_counter() - t0, recording,
+                        name=getattr(op, "name", str(participant)))
+
+
+def trial_result(loop: ClosedLoop, op, p: Params, seed: int, wall: float,
+                 recording=None, name: str | None = None) -> TrialResult:
+    """The metrics of a finished loop (sub-tasks and falls from the task monitor, safety,
+    workload proxies) as a :class:`TrialResult`; the same for ``run``, a study and ``play``."""
+    participant = name or getattr(op, "name", "operator")
     log = loop.log.as_dict()
     geom = geometry_from_params(p)
     durations, falls = detect_subtasks(log, geom)
@@ -96,7 +106,7 @@ def run_trial(p: Params, seed: int = 0, participant: str = "default",
     m.update(safety_metrics(log, loop))
     m["sim_time_s"] = loop.tick_count * p.timing.control_dt_s
     m["wall_time_s"] = wall
-    return TrialResult(p, seed, participant, log, m, wall)
+    return TrialResult(p, seed, participant, log, m, wall, recording)
 
 
 def safety_metrics(log: dict, loop: ClosedLoop) -> dict:
@@ -136,17 +146,7 @@ def run_trial_to_dir(p: Params, out: Path, seed: int = 0, participant: str = "de
         if vw is not None:
             vw.close()
             vw = None
-        write_parquet(result, tmp / "trial.parquet")
-        atomic_write(tmp / "metrics.json",
-                     lambda t: t.write_text(json.dumps(result.metrics, indent=2) + "\n"))
-        plot_forces(result, tmp / "forces.png")
-        if rerun:
-            from fourarm.sim.recording import write_rerun
-
-            write_rerun(result, tmp / "trial.rrd")
-        if spec is not None:
-            (tmp / "spec.json").write_text(json.dumps(spec) + "\n")
-        write_manifest(tmp, spec, len(result.log["t_s"]))
+        write_trial_files(result, tmp, spec, rerun)
         replace_dir(tmp, out)
     except BaseException:
         if vw is not None:
@@ -154,6 +154,26 @@ def run_trial_to_dir(p: Params, out: Path, seed: int = 0, participant: str = "de
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     return result
+
+
+def write_trial_files(result: TrialResult, folder: Path, spec: dict | None = None,
+                      rerun: bool = False) -> None:
+    """A trial's files into ``folder``: the log, the metrics, Figure 8, the replay record
+    (``replay.npz``), optionally the Rerun recording and the study spec, the manifest last."""
+    folder = Path(folder)
+    write_parquet(result, folder / "trial.parquet")
+    atomic_write(folder / "metrics.json",
+                 lambda t: t.write_text(json.dumps(result.metrics, indent=2) + "\n"))
+    plot_forces(result, folder / "forces.png")
+    if result.recording is not None:
+        result.recording.save(folder / REPLAY_FILE)
+    if rerun:
+        from fourarm.sim.recording import write_rerun
+
+        write_rerun(result, folder / "trial.rrd")
+    if spec is not None:
+        (folder / "spec.json").write_text(json.dumps(spec) + "\n")
+    write_manifest(folder, spec, len(result.log["t_s"]))
 
 
 def _demo_one(args):

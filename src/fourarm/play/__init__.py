@@ -1,0 +1,1 @@
+"""A person in the loop (``fourarm play``) and exact replay (``fourarm replay``)."""
