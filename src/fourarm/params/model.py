@@ -299,6 +299,57 @@ class SafetyParams:
 
 
 @dataclass(frozen=True)
+class DelayParams:
+    """A network between the feet and the robots (issue 16; none by default: then a trial is
+    bit for bit the one without this layer). The strategy sees the platforms' states late,
+    the platforms receive the rendered torques late; the feet feel their platforms at once."""
+
+    platform_to_robot_s: float = _f(0.0, lo=0.0, hi=0.5,
+                                    doc="delay of the platform states to the strategy",
+                                    src="issue 16")
+    robot_to_platform_s: float = _f(0.0, lo=0.0, hi=0.5,
+                                    doc="delay of the rendered torques to the platforms",
+                                    src="issue 16")
+    jitter_s: float = _f(0.0, lo=0.0, hi=0.1,
+                         doc="each message's extra delay, uniform in [0, jitter] (messages keep "
+                         "their order, as on one TCP/DDS-reliable stream)", src="ours")
+    loss_probability: float = _f(0.0, lo=0.0, hi=0.5,
+                                 doc="each message is lost with this probability (the receiver "
+                                 "keeps the last one)", src="ours")
+
+
+TANKS = "Franken et al. 2011; Ferraguti et al. 2015b (values ours, measured on the twin)"
+
+
+@dataclass(frozen=True)
+class PassivityParams:
+    """The passivity layer of Franken et al. (2011): four energy tanks (robot L, robot R,
+    platform L, platform R), each port's command scaled so that its tank never goes below
+    ``min_energy_j``; tanks share energy with their partner across the (delayed) channel
+    (``fourarm.strategies.passivity``)."""
+
+    energy_tanks: bool = _f(False, doc="apply the four tanks (off: the paper's strategies as "
+                            "published)", src="paper §5 (future work)")
+    initial_energy_j: float = _f(
+        5.0, lo=0.0, hi=1000.0,
+        doc="each tank's energy at the start (J); a lift of the object by 0.2 m takes ~1 J",
+        src=TANKS)
+    min_energy_j: float = _f(0.05, lo=0.0, hi=100.0,
+                             doc="the level a port may not draw a tank below (J)", src=TANKS)
+    max_energy_j: float = _f(
+        10.0, lo=0.01, hi=10000.0,
+        doc="upper bound: energy harvested above it is dissipated, so a full tank cannot let a "
+        "port inject a burst later (Ferraguti 2015b)", src=TANKS)
+    share_rate_per_s: float = _f(
+        2.0, lo=0.0, hi=100.0,
+        doc="each tank sends this fraction per second of its energy above share_level_j to "
+        "its partner (robot i <-> platform i), over the delayed channel (Franken 2011)",
+        src=TANKS)
+    share_level_j: float = _f(2.0, lo=0.0, hi=1000.0,
+                              doc="a tank keeps this much before it shares", src=TANKS)
+
+
+@dataclass(frozen=True)
 class Params:
     """The effective parameter set of the control layer."""
 
@@ -310,6 +361,8 @@ class Params:
     coordination: CoordinationParams = field(default_factory=CoordinationParams)
     platform: PlatformParams = field(default_factory=PlatformParams)
     safety: SafetyParams = field(default_factory=SafetyParams)
+    delay: DelayParams = field(default_factory=DelayParams)
+    passivity: PassivityParams = field(default_factory=PassivityParams)
     sim: SimParams = field(default_factory=SimParams)
 
     @property

@@ -103,6 +103,10 @@ class SimParams:
         (2.0, 2.0, 0.05, 0.05, 0.05), lo=0.0, hi=100.0, length=5,
         doc="platform viscous friction (N·s/m, N·m·s/rad)", src=OURS)
     seed_noise: bool = _f(True, doc="draw sensor noise from the trial seed", src=OURS)
+    record_replay: bool = _f(
+        True, doc="store replay.npz beside each trial (fourarm replay: the initial state, "
+        "every tick's physics inputs, a keyframe every 2 s; ~3.8 MB per minute of trial)",
+        src=OURS)
     # a disturbance on the object (fault injection: a hand that pulls the object out of the
     # palms, a bump); none by default
     disturbance_force_n: tuple = _f(

@@ -98,7 +98,8 @@ class Recording:
         tw = self.loop.twin
         n = self.loop.log.n
         tmp = Path(path).with_name(Path(path).name + ".tmp.npz")
-        np.savez_compressed(
+        np.savez(  # uncompressed: float64 controls barely compress (15 %) and zlib costs
+            # 7 % of a trial's wall time
             tmp, format=np.int64(REPLAY_FORMAT), inputs=self.inputs[:n],
             key_ticks=np.array(self.key_ticks, dtype=np.int64),
             key_states=np.array(self.key_states), state_spec=np.int64(STATE_SPEC),

@@ -62,7 +62,7 @@ def run_trial(p: Params, seed: int = 0, participant: str = "default",
     op = make_operator(participant, p, seed)
     loop = ClosedLoop(p, op, seed=seed, max_time_s=max_time_s, driver=driver_for(op),
                       variant=variant)
-    recording = Recording(loop)
+    recording = Recording(loop) if p.sim.record_replay else None
     if on_loop is not None:
         on_loop(loop)
     show = progress_bar(f"{p.strategy:>3}") if progress else None
@@ -71,7 +71,8 @@ def run_trial(p: Params, seed: int = 0, participant: str = "default",
     next_frame = 0  # a frame after ticks 0, frame_every, 2 frame_every, ... (0-based)
     chunk = max(1, int(round(CHUNK_S / p.timing.control_dt_s)))
     while loop.tick_count < loop.n_ticks:
-        recording.keyframe()
+        if recording is not None:
+            recording.keyframe()
         stop = min(loop.n_ticks, loop.tick_count + chunk)
         if framing:
             stop = min(stop, next_frame + 1)
