@@ -133,11 +133,12 @@ def _check_consistency(p: Params) -> None:
             f"safety.workspace_min_m = {list(lo)!r}: must be below safety.workspace_max_m = "
             f"{list(hi)!r} on every axis")
     t = p.passivity
-    if not t.min_energy_j <= t.initial_energy_j <= t.max_energy_j:
-        raise ConfigError(
-            f"passivity.initial_energy_j = {t.initial_energy_j!r}: must lie between "
-            f"passivity.min_energy_j = {t.min_energy_j!r} and passivity.max_energy_j = "
-            f"{t.max_energy_j!r}")
+    for key in ("robot_initial_energy_j", "platform_initial_energy_j"):
+        if not t.min_energy_j <= getattr(t, key) <= t.max_energy_j:
+            raise ConfigError(
+                f"passivity.{key} = {getattr(t, key)!r}: must lie between "
+                f"passivity.min_energy_j = {t.min_energy_j!r} and passivity.max_energy_j = "
+                f"{t.max_energy_j!r}")
     from fourarm.control.stability import stability_problems
 
     problems = stability_problems(p)

@@ -330,23 +330,43 @@ class PassivityParams:
 
     energy_tanks: bool = _f(False, doc="apply the four tanks (off: the paper's strategies as "
                             "published)", src="paper §5 (future work)")
-    initial_energy_j: float = _f(
-        5.0, lo=0.0, hi=1000.0,
-        doc="each tank's energy at the start (J); a lift of the object by 0.2 m takes ~1 J",
+    robot_initial_energy_j: float = _f(
+        10.0, lo=0.0, hi=1000.0,
+        doc="each robot tank's energy at the start (J). Moving and lifting the object costs the "
+        "arms ~8 J net in a U+F trial without delay (the left arm delivers 19 J, the right one "
+        "takes in 11 J): the store lets them work", src=TANKS)
+    platform_initial_energy_j: float = _f(
+        3.0, lo=0.0, hi=1000.0,
+        doc="each platform tank's energy at the start (J): without delay the platforms take in "
+        "more than they deliver (-2.5 J net per platform over a U+F trial), so this small "
+        "store bounds what a delayed rendering can give the feet beyond what they put in",
         src=TANKS)
     min_energy_j: float = _f(0.05, lo=0.0, hi=100.0,
                              doc="the level a port may not draw a tank below (J)", src=TANKS)
     max_energy_j: float = _f(
-        10.0, lo=0.01, hi=10000.0,
+        40.0, lo=0.01, hi=10000.0,
         doc="upper bound: energy harvested above it is dissipated, so a full tank cannot let a "
         "port inject a burst later (Ferraguti 2015b)", src=TANKS)
-    share_rate_per_s: float = _f(
+    share_to_robots_per_s: float = _f(
         2.0, lo=0.0, hi=100.0,
-        doc="each tank sends this fraction per second of its energy above share_level_j to "
-        "its partner (robot i <-> platform i), over the delayed channel (Franken 2011)",
-        src=TANKS)
-    share_level_j: float = _f(2.0, lo=0.0, hi=1000.0,
-                              doc="a tank keeps this much before it shares", src=TANKS)
+        doc="each platform tank sends this fraction per second of its energy above "
+        "share_level_j to robot tank i over the delayed channel (Franken 2011): what the feet "
+        "put in can drive the robots", src=TANKS)
+    share_to_platforms_per_s: float = _f(
+        0.0, lo=0.0, hi=100.0,
+        doc="the same from the robots to the platforms; 0 (ours): the robots' store is for the "
+        "task, and a platform can render to the feet only what they gave it plus its own "
+        "small store", src="ours")
+    share_level_j: float = _f(
+        3.0, lo=0.0, hi=1000.0,
+        doc="a tank keeps this much before it shares (= the platforms' initial store: a "
+        "platform sends the robots only what the feet put in beyond it)", src=TANKS)
+    pool_rate_per_s: float = _f(
+        5.0, lo=0.0, hi=1000.0,
+        doc="the two tanks on one side of the network (the robots', the platforms') even out "
+        "their levels at this rate, without delay (one arm harvests while the other spends: "
+        "in a U+F trial the left arm delivers 19 J net, the right one takes in 11 J)",
+        src="ours (measured on the twin)")
 
 
 @dataclass(frozen=True)

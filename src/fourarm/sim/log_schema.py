@@ -30,17 +30,31 @@ def _side_columns(s: str) -> list[Column]:
                ("xd", "m", "attractor x_d (eqs. 7-8; coordinated: x_d^C -/+ x_d^D / 2)"),
                ("vd", "m/s", "desired velocity xdot_d after saturation (tracked by eq. 3)"),
                ("zo", "1", "palm normal z_o, world frame"),
-               ("v", "m/s", "palm velocity, world frame"))
+               ("v", "m/s", "palm velocity, world frame"),
+               ("w", "rad/s", "palm angular velocity, world frame"),
+               ("fc", "N", "control force F_R,c applied (eq. 3, after the safety and "
+                "passivity layers)"),
+               ("tc", "N·m", "control torque T_R,c applied (eq. 4, after the safety and "
+                "passivity layers)"))
     for name, unit, meaning in vectors:
         cols += [Column(f"{name}_{s}_{a}", unit, f"{s}: {meaning}, {a}") for a in AXES]
     cols += [Column(f"q_{s}_{k}", "rad", f"{s} arm joint angle {k}") for k in range(1, 8)]
-    joints = (("xi", "m or rad", "platform coordinate xi (x, y, pitch, roll, yaw)"),
+    joints = (("xi", "m or rad", "platform coordinate xi (x, y, pitch, roll, yaw), as the "
+               "platform is (the strategy may see it late: [delay])"),
+              ("xid", "m/s or rad/s", "platform speed xi_dot, as the platform is"),
               ("tau_d", "N or N·m", "reflected platform torque tau_d (eqs. 9, 13, 22-25)"),
-              ("tau_m", "N or N·m", "platform command tau_M,c (eq. 6)"),
+              ("tau_m", "N or N·m", "platform command tau_M,c (eq. 6) as the motors apply it "
+               "(after the network and the platform's tank)"),
               ("foot", "N or N·m", "the operator's foot force/torque on the platform"))
     for name, unit, meaning in joints:
         cols += [Column(f"{name}_{s}_{k}", unit, f"{s}: {meaning}, joint {k}")
                  for k in range(1, 6)]
+    for port in ("robot", "platform"):
+        cols += [Column(f"tank_{port}_{s}_j", "J", f"{s} {port}'s energy tank (passivity)"),
+                 Column(f"power_{port}_{s}_w", "W", f"{s} {port} port power the controller "
+                        "delivers (passivity layer's estimate; 0 with tanks off)"),
+                 Column(f"scale_{port}_{s}", "1", f"{s} {port} command scale alpha of its tank "
+                        "(1: unscaled)")]
     return cols
 
 
@@ -93,6 +107,16 @@ ATTRACTOR = _per_side("xd_{s}_x")
 VEL_DESIRED = _per_side("vd_{s}_x")
 PALM_NORMAL = _per_side("zo_{s}_x")
 PALM_VEL = _per_side("v_{s}_x")
+PALM_ANGVEL = _per_side("w_{s}_x")
+FORCE_CONTROL = _per_side("fc_{s}_x")
+TORQUE_CONTROL = _per_side("tc_{s}_x")
+XI_DOT = _per_side("xid_{s}_1")
+TANK_ROBOT = _per_side("tank_robot_{s}_j")
+POWER_ROBOT = _per_side("power_robot_{s}_w")
+SCALE_ROBOT = _per_side("scale_robot_{s}")
+TANK_PLATFORM = _per_side("tank_platform_{s}_j")
+POWER_PLATFORM = _per_side("power_platform_{s}_w")
+SCALE_PLATFORM = _per_side("scale_platform_{s}")
 JOINTS = _per_side("q_{s}_1")
 XI = _per_side("xi_{s}_1")
 TAU_D = _per_side("tau_d_{s}_1")

@@ -23,6 +23,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from fourarm.control.spatial import copy2
 from fourarm.jit import jit, specialized
 from fourarm.params.geometry import rest_palm_positions
 from fourarm.params.model import Params
@@ -41,12 +42,13 @@ from fourarm.percept import (
     Percept,
     percept_from_buffer,
 )
-from fourarm.sim import devices
+from fourarm.sim import devices, network
 from fourarm.sim import log_schema as L
 from fourarm.sim.devices import TwinArrays
 from fourarm.sim.ik import solve_palm_pose
+from fourarm.sim.network import NetState, net_state
 from fourarm.sim.twin import DigitalTwin
-from fourarm.strategies import SharedControl, StrategyState, Telemetry
+from fourarm.strategies import SharedControl, StrategyState, Telemetry, passivity
 from fourarm.strategies.safety import INVALID_RUN, REASONS, reason_name
 from fourarm.strategies.shared_control import telemetry
 from fourarm.strategies.state import (
@@ -83,6 +85,7 @@ class LoopState(NamedTuple):
     percept: np.ndarray  # (N_P,) what the operator perceives (``fourarm.percept`` layout)
     inputs: np.ndarray  # (rows, nu + 6) ctrl and object wrench per tick, where recorded
     ft_noise: np.ndarray  # (2, 3) this tick's F/T noise (standard normals)
+    net: NetState  # the network to the platforms and the platforms' tanks (issue 16)
 
 
 @jit
@@ -106,8 +109,8 @@ def write_percept(ls: LoopState) -> None:
     """What the operator perceives now: palms and object (seen), the scale display, the
     platforms (felt) and their motors' torque on the feet, the time and the mode display."""
     b, tw, x = ls.percept, ls.twin, ls.x[0]
-    pos, xi, xi_dot = x.palm_position_m, x.xi, x.xi_dot
-    tau_m = ls.out[0].platform_torque_command
+    pos, xi, xi_dot = x.palm_position_m, ls.net.xi, ls.net.xi_dot  # the feet feel their own
+    tau_m = ls.net.got_tau  # platforms, and the torque the motors apply
     xpos, xquat = tw.xpos, tw.xquat
     dv = tw.dev[0]
     obj = dv.object_body
@@ -128,22 +131,48 @@ def write_percept(ls: LoopState) -> None:
 
 
 @jit
-def control_half(ls: LoopState) -> None:
-    """Ports read (each sample stamped with the trial time it was taken) -> strategy tick (or
-    hold, or safe stop) -> joint and platform torques written; then the percept. The F/T
-    noise of the tick is ``ls.ft_noise``."""
-    tw, x, out, joints = ls.twin, ls.x[0], ls.out[0], ls.joints_rad
+def control_half(ls: LoopState, rng: np.random.Generator) -> None:
+    """Ports read (each sample stamped with the trial time it was taken) -> the platform
+    messages over the network (:mod:`fourarm.sim.network`; none by default) -> strategy tick
+    (or hold, or safe stop) -> the platform commands back over the network and the platforms'
+    tanks (:func:`fourarm.strategies.passivity.platform_side`) -> joint and platform torques
+    written; then the percept. The F/T noise of the tick is ``ls.ft_noise``."""
+    tw, x, out, joints, net = ls.twin, ls.x[0], ls.out[0], ls.joints_rad, ls.net
+    k = ls.k[0]
     x.t_s = devices.trial_time_s(tw)
     for i in range(2):
         devices.read_arm(tw, i, ls.ft_noise[i], x, joints)
     devices.read_platforms(tw, x)
-    tick(ls.k[0], ls.s[0], x, ls.control_dt_s, out)
+    copy2(net.xi, x.xi)  # the platforms' own state
+    copy2(net.xi_dot, x.xi_dot)
+    if net.enabled:
+        stamps = x.sample_t_s[2:4].copy()
+        network.send_up(net, stamps, rng)
+        network.deliver_up(net, x.xi, x.xi_dot, stamps, x.energy_in_j)
+        x.sample_t_s[2] = stamps[0]
+        x.sample_t_s[3] = stamps[1]
+    else:
+        x.energy_in_j[0] = net.energy_up[0]  # sent by the platforms' tanks last tick
+        x.energy_in_j[1] = net.energy_up[1]
+    tick(k, ls.s[0], x, ls.control_dt_s, out)
+    tau_m = out.platform_torque_command
+    if net.enabled:
+        network.send_down(net, tau_m, out.energy_out_j, rng)
+        network.deliver_down(net)
+    else:
+        copy2(net.got_tau, tau_m)
+        net.energy_down[0] = out.energy_out_j[0]
+        net.energy_down[1] = out.energy_out_j[1]
+    if k.energy_tanks:
+        passivity.platform_side(k, net.tank_j, net.energy_down, net.xi_dot, net.got_tau,
+                                ls.control_dt_s, net.tank_scale, net.port_power_w,
+                                net.energy_up)
     force, torque = out.force_control_n, out.torque_control_nm
     for i in range(2):
         devices.command_arm(tw, i, force[i], torque[i], joints)
-    xi, tau_m = x.xi, out.platform_torque_command
     for i in range(2):
-        devices.command_platform(tw, i, xi[i], tau_m[i])
+        devices.command_platform(tw, i, net.xi[i], net.got_tau[i])
+    net.tick[0] += 1
     write_percept(ls)
 
 
@@ -157,11 +186,14 @@ def write_log_row(ls: LoopState) -> None:
     row = log[n]
     tw, x, out = ls.twin, ls.x[0], ls.out[0]
     # the fields used, read once
-    pos, vel, quat, xi = x.palm_position_m, x.palm_velocity_m_s, x.palm_quat_wxyz, x.xi
+    pos, vel, quat = x.palm_position_m, x.palm_velocity_m_s, x.palm_quat_wxyz
     f_meas, f_des = out.force_normal_meas_n, out.force_normal_des_n
     attractor, v_des = out.attractor_m, out.palm_velocity_desired_m_s
-    tau_d, tau_m = out.platform_torque_reflected, out.platform_torque_command
+    net = ls.net
+    tau_d, tau_m, xi, xi_dot = out.platform_torque_reflected, net.got_tau, net.xi, net.xi_dot
+    angvel, f_c, t_c = x.palm_angvel_rad_s, out.force_control_n, out.torque_control_nm
     foot, joints, hand = ls.foot, ls.joints_rad, ls.hand
+    tanks = ls.s[0].tank_j
     dv = tw.dev[0]
     obj = dv.object_body
     mode = ls.s[0].mode
@@ -188,6 +220,9 @@ def write_log_row(ls: LoopState) -> None:
             row[L.ATTRACTOR[i] + r] = attractor[i, r]
             row[L.VEL_DESIRED[i] + r] = v_des[i, r]
             row[L.PALM_VEL[i] + r] = vel[i, r]
+            row[L.PALM_ANGVEL[i] + r] = angvel[i, r]
+            row[L.FORCE_CONTROL[i] + r] = f_c[i, r]
+            row[L.TORQUE_CONTROL[i] + r] = t_c[i, r]
         qw, qx, qy, qz = quat[i, 0], quat[i, 1], quat[i, 2], quat[i, 3]
         row[L.PALM_NORMAL[i]] = 2 * (qx * qz + qw * qy)
         row[L.PALM_NORMAL[i] + 1] = 2 * (qy * qz - qw * qx)
@@ -196,9 +231,16 @@ def write_log_row(ls: LoopState) -> None:
             row[L.JOINTS[i] + r] = joints[i, r]
         for r in range(5):
             row[L.XI[i] + r] = xi[i, r]
+            row[L.XI_DOT[i] + r] = xi_dot[i, r]
             row[L.TAU_D[i] + r] = tau_d[i, r]
             row[L.TAU_M[i] + r] = tau_m[i, r]
             row[L.FOOT[i] + r] = foot[i, r]
+        row[L.TANK_ROBOT[i]] = tanks[i]
+        row[L.POWER_ROBOT[i]] = out.port_power_w[i]
+        row[L.SCALE_ROBOT[i]] = out.tank_scale[i]
+        row[L.TANK_PLATFORM[i]] = net.tank_j[i]
+        row[L.POWER_PLATFORM[i]] = net.port_power_w[i]
+        row[L.SCALE_PLATFORM[i]] = net.tank_scale[i]
     ls.log_mode[n] = mode
     ls.log_n[0] = n + 1
     inputs = ls.inputs
@@ -228,14 +270,14 @@ def next_tick(ls: LoopState, rng: np.random.Generator) -> None:
     """Finish this tick (:func:`physics_half`) and do the next one's :func:`control_half`."""
     physics_half(ls)
     draw_ft_noise(ls, rng)
-    control_half(ls)
+    control_half(ls, rng)
 
 
 @jit
 def begin(ls: LoopState, rng: np.random.Generator) -> None:
     """The first tick's control half."""
     draw_ft_noise(ls, rng)
-    control_half(ls)
+    control_half(ls, rng)
 
 
 class TrialLog:
@@ -328,9 +370,14 @@ class ClosedLoop:
             log=np.zeros((self.n_ticks, L.N_COLUMNS)),
             log_mode=np.zeros(self.n_ticks, dtype=np.int64),
             log_n=np.zeros(1, dtype=np.int64), percept=np.zeros(N_P),
-            inputs=np.zeros((0, 0)), ft_noise=np.zeros((2, 3)))
+            inputs=np.zeros((0, 0)), ft_noise=np.zeros((2, 3)), net=net_state(params))
         self.log = TrialLog(self.state)
         self._specialized: dict = {}
+        net = self.state.net
+        if net.enabled:  # the link was up before the trial: its queues hold the last messages
+            xi0 = np.array([tw.data.qpos[pf.qadr] for pf in tw.platforms])
+            xid0 = np.array([tw.data.qvel[pf.dadr] for pf in tw.platforms])
+            network.prefill(net, xi0, xid0, self.dt)
         begin(self.state, tw.rng)
 
     # ------------------------------------------------------------------ views

@@ -60,6 +60,9 @@ def hold(k: StrategyConstants, x: Sensed, out: TickOutput, free_platforms: bool)
     fill2(out.attractor_m, np.nan)
     copy2(out.palm_normal_desired, k.palm_normal_desired)
     fill2(out.platform_torque_reflected, 0.0)
+    fill1(out.energy_out_j, 0.0)  # no passivity bookkeeping on a held tick (its damping
+    fill1(out.tank_scale, 1.0)  # only dissipates)
+    fill1(out.port_power_w, 0.0)
     vel, angvel, xi_dot = x.palm_velocity_m_s, x.palm_angvel_rad_s, x.xi_dot
     force, torque, plat = out.force_control_n, out.torque_control_nm, out.platform_torque_command
     d_o, d_m, effort = k.orientation_damping, k.platform_damping, k.effort_limit

@@ -11,7 +11,9 @@ the port's command is scaled by alpha = (E - E_min) / (P dt) in [0, 1]. Energy a
 maximum is dissipated (not stored). Each tank sends a share of its energy above
 ``share_level_j`` to its partner on the other side (robot i <-> platform i) with the messages
 of the (delayed) channel, so energy put in by the person at the platforms can be spent by the
-robots, and the other way round.
+robots (and, if ``share_to_platforms_per_s`` > 0, the other way round); the two tanks of
+one side also even out their levels (``pool_rate_per_s``, no delay: they are on the same
+machine).
 
 A model: the power of the coming period is estimated from this tick's measured velocity (the
 command is held for one period while the velocity changes); the passivity check of the tests
@@ -43,9 +45,19 @@ def tank_after(level_j: float, power_w: float, dt_s: float, max_j: float) -> flo
 
 
 @jit
-def share(level_j: float, k: StrategyConstants, dt_s: float) -> float:
-    """The energy a tank sends its partner this tick (J)."""
-    return k.share_rate_per_s * dt_s * max(level_j - k.share_level_j, 0.0)
+def share(level_j: float, rate_per_s: float, k: StrategyConstants, dt_s: float) -> float:
+    """The energy a tank sends its partner this tick (J): ``rate_per_s`` of what it holds
+    above ``share_level_j``."""
+    return rate_per_s * dt_s * max(level_j - k.share_level_j, 0.0)
+
+
+@jit
+def pool(levels, k: StrategyConstants, dt_s: float) -> None:
+    """The two tanks of one side even out their levels (``pool_rate_per_s``): energy moves,
+    none is made or lost."""
+    flow = k.pool_rate_per_s * dt_s * 0.5 * (levels[1] - levels[0])
+    levels[0] += flow
+    levels[1] -= flow
 
 
 @jit
@@ -67,11 +79,12 @@ def robot_side(k: StrategyConstants, s: StrategyState, x: Sensed, dt_s: float,
                 force[i, r] *= alpha
                 torque[i, r] *= alpha
         level = tank_after(level, alpha * power, dt_s, k.tank_max_j)
-        sent = share(level, k, dt_s)
+        sent = share(level, k.share_to_platforms_per_s, k, dt_s)
         s.tank_j[i] = level - sent
         out.energy_out_j[i] = sent
         out.tank_scale[i] = alpha
         out.port_power_w[i] = alpha * power
+    pool(s.tank_j, k, dt_s)
 
 
 @jit
@@ -91,8 +104,9 @@ def platform_side(k: StrategyConstants, levels, energy_in, xi_dot, tau, dt_s: fl
             for r in range(5):
                 tau[i, r] *= alpha
         level = tank_after(level, alpha * power, dt_s, k.tank_max_j)
-        sent = share(level, k, dt_s)
+        sent = share(level, k.share_to_robots_per_s, k, dt_s)
         levels[i] = level - sent
         energy_out[i] = sent
         scale_out[i] = alpha
         power_out[i] = alpha * power
+    pool(levels, k, dt_s)

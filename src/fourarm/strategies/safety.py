@@ -109,7 +109,8 @@ def check_inputs(k: StrategyConstants, s: StrategyState, x: Sensed, dt_s: float)
             return TIME_IN_FUTURE
         if stamps[j] < s.last_sample_t_s[j]:
             return TIME_BACKWARDS
-        if t - stamps[j] > k.sensor_max_age_s:
+        allowed = k.sensor_max_age_s + (k.network_delay_s if j >= 2 else 0.0)
+        if t - stamps[j] > allowed:
             return STALE_SAMPLE
     lo, hi = k.workspace_min_m, k.workspace_max_m
     for i in range(2):

@@ -98,6 +98,7 @@ class StrategyConstants(NamedTuple):
     torque_command_limit_nm: float  # bound on ||T_R,c||
     quat_norm_tolerance: float  # | |q|^2 - 1 | beyond which a palm quaternion is not a rotation
     sensor_max_age_s: float  # a sample older than this is stale
+    network_delay_s: float  # the platforms' samples may be this much older (the network)
     future_tolerance_s: float  # a sample stamped later than the tick by more is invalid
     palm_speed_bound_m_s: float
     palm_angvel_bound_rad_s: float
@@ -112,6 +113,16 @@ class StrategyConstants(NamedTuple):
     joint_position_stop_rad: np.ndarray  # (7,) |q| beyond this stops the robots
     joint_speed_stop_rad_s: np.ndarray  # (7,) |qdot| beyond this stops the robots
     invalid_ticks_to_stop: int
+    # passivity (fourarm.strategies.passivity; PassivityParams)
+    energy_tanks: bool
+    tank_initial_robot_j: float
+    tank_initial_platform_j: float
+    tank_min_j: float
+    tank_max_j: float
+    share_to_robots_per_s: float
+    share_to_platforms_per_s: float
+    share_level_j: float
+    pool_rate_per_s: float
 
 
 QUAT_NORM_TOLERANCE = 2e-3  # |q|^2 - 1 beyond which a palm quaternion is not a rotation
@@ -172,6 +183,7 @@ def strategy_constants(p: Params) -> StrategyConstants:
         torque_command_limit_nm=float(sf.torque_command_limit_nm),
         quat_norm_tolerance=QUAT_NORM_TOLERANCE,
         sensor_max_age_s=float(p.timing.sensor_max_age_s),
+        network_delay_s=float(p.delay.platform_to_robot_s + p.delay.jitter_s),
         future_tolerance_s=float(sf.future_tolerance_s),
         palm_speed_bound_m_s=float(sf.palm_speed_bound_m_s),
         palm_angvel_bound_rad_s=float(sf.palm_angvel_bound_rad_s),
@@ -188,6 +200,15 @@ def strategy_constants(p: Params) -> StrategyConstants:
         joint_speed_stop_rad_s=np.radians(np.array(VELOCITY_LIMITS_DEG_S, dtype=float)
                                           * sf.joint_speed_fraction),
         invalid_ticks_to_stop=int(sf.invalid_ticks_to_stop),
+        energy_tanks=bool(p.passivity.energy_tanks),
+        tank_initial_robot_j=float(p.passivity.robot_initial_energy_j),
+        tank_initial_platform_j=float(p.passivity.platform_initial_energy_j),
+        tank_min_j=float(p.passivity.min_energy_j),
+        tank_max_j=float(p.passivity.max_energy_j),
+        share_to_robots_per_s=float(p.passivity.share_to_robots_per_s),
+        share_to_platforms_per_s=float(p.passivity.share_to_platforms_per_s),
+        share_level_j=float(p.passivity.share_level_j),
+        pool_rate_per_s=float(p.passivity.pool_rate_per_s),
     )
 
 
@@ -214,6 +235,7 @@ class StrategyState(NamedTuple):
     fault_reason: int  # latched safe stop (0: none; codes of fourarm.strategies.safety)
     fault_detail: int  # for a run of unusable samples: the last one's reason
     fault_t_s: float  # when it latched (NaN: never)
+    tank_j: np.ndarray  # (2,) the robots' energy tanks (J; fourarm.strategies.passivity)
 
 
 def initial_state(k) -> np.record:
@@ -227,7 +249,8 @@ def initial_state(k) -> np.record:
         invalid_streak=0, palm_over_ticks=np.zeros(2, dtype=np.int64),
         palm_last_velocity_m_s=np.full((2, 3), np.nan), palm_last_change_m_s=np.zeros((2, 3)),
         palm_chatter_ticks=np.zeros(2, dtype=np.int64), fault_reason=0,
-        fault_detail=0, fault_t_s=np.nan))[0]
+        fault_detail=0, fault_t_s=np.nan,
+        tank_j=np.full(2, float(k.tank_initial_robot_j))))[0]
 
 
 def record_array(r: np.record) -> np.ndarray:
@@ -254,6 +277,7 @@ class Sensed(NamedTuple):
     joint_position_rad: np.ndarray  # (2, 7) arm joints (used where joints_known)
     joint_velocity_rad_s: np.ndarray  # (2, 7)
     joints_known: bool  # the joint readings are given (hardware drivers may omit them)
+    energy_in_j: np.ndarray  # (2,) energy the platforms' tanks sent the robots' (J)
 
 
 _EMPTY_SENSED = None
@@ -267,7 +291,7 @@ def empty_sensed() -> np.ndarray:
         z = np.zeros
         _EMPTY_SENSED = as_record(Sensed(z((2, 3)), z((2, 3)), z((2, 4)), z((2, 3)), z((2, 3)),
                                          z((2, 5)), z((2, 5)), 0.0, z(4), z((2, 7)),
-                                         z((2, 7)), False)).dtype
+                                         z((2, 7)), False, z(2))).dtype
     return np.zeros(1, dtype=_EMPTY_SENSED)
 
 
@@ -294,6 +318,9 @@ class TickOutput(NamedTuple):
     input_valid: bool  # False when the tick held on a bad sample
     hold_reason: int  # why the tick held (0: it did not; fourarm.strategies.safety.REASONS)
     faulted: bool  # a latched safe stop is in force
+    energy_out_j: np.ndarray  # (2,) energy the robots' tanks send the platforms' (J)
+    tank_scale: np.ndarray  # (2,) alpha of each arm's wrench (1: unscaled)
+    port_power_w: np.ndarray  # (2,) each arm's port power after scaling (W)
 
 
 _EMPTY_OUTPUT = None
@@ -306,5 +333,8 @@ def empty_output() -> np.ndarray:
         z = np.zeros
         _EMPTY_OUTPUT = as_record(TickOutput(
             z((2, 3)), z((2, 3)), z((2, 3)), z((2, 3)), z((2, 5)), z((2, 5)), z(2), z(2), z(2),
-            z((2, 3)), z((2, 3)), z(2), 0.0, 0.0, 0.0, False, True, 0, False)).dtype
-    return np.zeros(1, dtype=_EMPTY_OUTPUT)
+            z((2, 3)), z((2, 3)), z(2), 0.0, 0.0, 0.0, False, True, 0, False, z(2),
+            np.ones(2), z(2))).dtype
+    out = np.zeros(1, dtype=_EMPTY_OUTPUT)
+    out["tank_scale"] = 1.0  # unscaled until the passivity layer says otherwise
+    return out

@@ -19,7 +19,16 @@ import numpy as np
 
 from fourarm.control.spatial import copy1, palm_normal
 from fourarm.jit import jit
-from fourarm.strategies import arm, coordinated, grasp, haptics, individual, modes, safety
+from fourarm.strategies import (
+    arm,
+    coordinated,
+    grasp,
+    haptics,
+    individual,
+    modes,
+    passivity,
+    safety,
+)
 from fourarm.strategies.state import (
     COORDINATED,
     FETCHING,
@@ -129,6 +138,8 @@ def tick(k: StrategyConstants, s: StrategyState, x: Sensed, dt_s: float,
     for i in range(2):
         arm.arm_command(k, s, x, i, v_d[i], w_h[i], speed_limit, dt_s, out)  # eqs. 3-4
     haptics.platform_command(k, x, out)
+    if k.energy_tanks:  # the passivity layer under the strategy (the robots' two tanks)
+        passivity.robot_side(k, s, x, dt_s, out)
     out.squeeze_rate_m_s = squeeze
     out.distance_norm_m = distance_norm
     out.release_distance_m = (modes.release_distance(k, s) if s.has_grasped_once
