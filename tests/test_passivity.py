@@ -132,3 +132,39 @@ def test_no_delay_no_network():
 
     assert not net_state(load_params()).enabled
     assert net_state(_params(delay_s=0.1)).enabled
+
+
+def test_a_study_across_delays_and_tanks(tmp_path):
+    import json
+
+    import pandas as pd
+
+    from fourarm.study.runner import run_study
+
+    out = tmp_path / "s"
+    s = run_study(out, 1, ["U"], seed=0, workers=1, max_time_s=3.0, progress=False,
+                  delays=[0.0, 0.2], tanks=[False, True])
+    assert s["rows"] == 4 and s["failed"] == 0
+    df = pd.read_csv(out / "metrics.csv")
+    assert sorted(zip(df["delay_s"], df["tanks"], strict=True)) == [
+        (0.0, False), (0.0, True), (0.2, False), (0.2, True)]
+    assert (df["energy_robots_out_j"] > 0).all()
+    stats = json.loads((out / "stats.json").read_text())
+    assert len(stats["conditions"]["table"]) == 4
+    assert stats["conditions"]["tank_trial"] == "P01_U_d200ms_tanks"
+    for f in ("fig16_delay.png", "fig17_tanks.png"):
+        assert (out / "figures" / f).is_file()
+    html = (out / "report.html").read_text()
+    assert "Delay and energy tanks" in html and "virtual participants, not people" in html
+
+
+@pytest.mark.parametrize("flag, value", [("--delays", "0,0.7"), ("--delays", "x"),
+                                         ("--tanks", "maybe")])
+def test_bad_condition_lists_are_one_line(tmp_path, flag, value):
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-m", "fourarm", "study", flag, value, "--out",
+                        str(tmp_path / "s")], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and flag in r.stderr and "Traceback" not in r.stderr
+    assert not (tmp_path / "s").exists()

@@ -43,7 +43,15 @@ def _cpu_model() -> str:
     return platform.processor() or "unknown"
 
 
-def _record(strategy: str, seconds: float):
+def _with_tanks(p):
+    """``p`` with the passivity layer on (issue 16's speed target)."""
+    import dataclasses
+
+    return dataclasses.replace(p, passivity=dataclasses.replace(p.passivity,
+                                                                energy_tanks=True))
+
+
+def _record(strategy: str, seconds: float, tanks: bool = False):
     """Observations and percept buffers of a short closed-loop trial with the default
     participant (driven through its ``act``, which records what the strategy and the
     participant saw at each tick)."""
@@ -54,6 +62,8 @@ def _record(strategy: str, seconds: float):
     from fourarm.strategies import Observation
 
     p = load_params(strategy=strategy)
+    if tanks:
+        p = _with_tanks(p)
     vp = VirtualParticipant(ParticipantParams(), p, 0)
     loop = ClosedLoop(p, vp, max_time_s=seconds)
     obs, percepts = [], []
@@ -70,7 +80,7 @@ def _record(strategy: str, seconds: float):
     return p, obs, np.array(percepts)
 
 
-def bench_ticks(seconds: float, repeats: int) -> dict:
+def bench_ticks(seconds: float, repeats: int, tanks: bool = False) -> dict:
     """``SharedControl.step`` per strategy over observations recorded in a closed-loop trial.
     ``repeats`` rounds, each timing one pass per strategy in turn (interleaved, so that a slow
     spell of the machine hits one round, not one strategy); per strategy the round with the
@@ -81,7 +91,7 @@ def bench_ticks(seconds: float, repeats: int) -> dict:
 
     runs = {}
     for s in STRATEGIES:
-        p, obs, _ = _record(s, seconds)
+        p, obs, _ = _record(s, seconds, tanks)
         sc = SharedControl(p)
         st = sc.initial_state()
         for o in obs[:200]:  # warm-up
@@ -221,7 +231,7 @@ def _trial_against_physics(p, d: Path, k: int, max_time_s: float) -> dict:
             "physics_replay_max_abs_diff": float(np.max(np.abs(d0.qpos - tw.data.qpos)))}
 
 
-def bench_trial(max_time_s: float, repeats: int = 3) -> dict:
+def bench_trial(max_time_s: float, repeats: int = 3, tanks: bool = False) -> dict:
     """A whole trial to files (U+F, default participant; after a warm-up trial in the same
     process) against its physics floor: the same ``mj_step`` calls on the same model from
     the same initial state with the trial's recorded controls and hand wrench replayed,
@@ -232,6 +242,8 @@ def bench_trial(max_time_s: float, repeats: int = 3) -> dict:
     and ratios use the fastest of each (the minimum: the usual estimate of a cost under
     interference from other load, as ``timeit`` does), ``*_runs`` list every pair's ratio."""
     p = load_params(strategy="U+F")
+    if tanks:
+        p = _with_tanks(p)
     with tempfile.TemporaryDirectory() as d:
         from fourarm.trial.run import run_trial_to_dir
 
@@ -304,12 +316,18 @@ def run_bench(quick: bool = False, progress: bool = True) -> dict:
     res["tick_us_median"] = ticks[worst]["median_us"]
     res["tick_us_p99"] = max(v["p99_us"] for v in ticks.values())
     res["tick_worst_strategy"] = worst
+    tanks = bench_ticks(seconds=3.0 if quick else 20.0, repeats=1 if quick else 5, tanks=True)
+    res["tick_us_median_tanks"] = max(v["median_us"] for v in tanks.values())
     _stage("virtual participant steps", progress)
     res.update(bench_participant(3.0 if quick else 20.0))
     _stage("the compiled closed-loop tick without physics", progress)
     res["compiled_tick_us_median"] = bench_compiled_tick(3.0 if quick else 20.0)
     _stage("a whole trial against bare physics", progress)
     res.update(bench_trial(8.0 if quick else 300.0, repeats=1 if quick else 5))
+    _stage("a whole trial with energy tanks against bare physics", progress)
+    res["trial_over_physics_ratio_tanks"] = bench_trial(
+        8.0 if quick else 300.0, repeats=1 if quick else 3, tanks=True)[
+        "trial_over_physics_ratio"]
     _stage("a short study on all cores", progress)
     if quick:
         res.update(bench_study(1, ["U+F", "C+F"], 3.0))
@@ -328,11 +346,12 @@ def format_bench(r: dict) -> str:
     for s, v in r["tick_us_per_strategy"].items():
         lines.append(f"tick {s:<4} median / p99 (us)     {v['median_us']:8.1f} / "
                      f"{v['p99_us']:.1f}")
-    keys = ["tick_us_median", "tick_us_p99", "participant_us_median",
+    keys = ["tick_us_median", "tick_us_p99", "tick_us_median_tanks", "participant_us_median",
             "participant_plan_us_median", "participant_legs_us_median",
             "compiled_tick_us_median", "trial_sim_s",
             "trial_wall_s", "trial_loop_wall_s", "physics_wall_s", "trial_over_physics_ratio",
-            "loop_over_physics_ratio", "realtime_factor_1core", "mj_step_us", "study_trials",
+            "loop_over_physics_ratio", "trial_over_physics_ratio_tanks",
+            "realtime_factor_1core", "mj_step_us", "study_trials",
             "study_trials_wall_s", "study_outside_trials_wall_s", "study_sim_s",
             "study_trials_per_hour", "peak_rss_mb"]
     for k in keys:

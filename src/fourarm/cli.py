@@ -79,14 +79,15 @@ def cmd_demo(args) -> int:
 
 
 def cmd_study(args) -> int:
-    from fourarm.study.design import parse_strategies
+    from fourarm.study.design import parse_delays, parse_strategies, parse_tanks
     from fourarm.study.runner import run_study
 
     strategies = parse_strategies(args.strategies)
     s = run_study(Path(args.out), n_participants=args.participants, strategies=strategies,
                   seed=args.seed, workers=args.workers, ray_address=args.ray,
                   resume=args.resume, training=args.training, max_time_s=args.max_time_s,
-                  progress=not args.quiet)
+                  progress=not args.quiet, delays=parse_delays(args.delays),
+                  tanks=parse_tanks(args.tanks))
     print(f"study: {s['rows']} scored trials ({s['failed']} failed) in {s['wall_s']:.0f} s; "
           f"wrote {args.out}/metrics.csv, stats.json, report.html")
     return 0 if s["failed"] == 0 else 1
@@ -214,6 +215,10 @@ def build_parser() -> argparse.ArgumentParser:
     ss.add_argument("--training", action="store_true",
                     help="one unscored training trial per strategy first")
     ss.add_argument("--max-time-s", type=_positive_float, default=300.0)
+    ss.add_argument("--delays", default="0", metavar="LIST",
+                    help="network delays each way (s), crossed with --tanks, e.g. 0,0.05,0.1,0.2")
+    ss.add_argument("--tanks", default="off", metavar="LIST",
+                    help="the passivity layer: off, on or off,on")
     ss.add_argument("--quiet", action="store_true")
     ss.set_defaults(func=cmd_study)
 

@@ -21,11 +21,22 @@ class TrialSpec:
     order: int  # 1-based position in the participant's sequence
     seed: int
     training: bool = False
+    delay_s: float = 0.0  # network delay each way ([delay]; issue 16)
+    tanks: bool = False  # the passivity layer ([passivity] energy_tanks)
 
     @property
     def key(self) -> str:
         tag = "_training" if self.training else ""
+        if self.delay_s:
+            tag += f"_d{round(self.delay_s * 1000)}ms"
+        if self.tanks:
+            tag += "_tanks"
         return f"{self.participant}_{self.strategy}{tag}"
+
+    @property
+    def condition(self) -> str:
+        """The delay and tanks condition, e.g. 'delay 0.2 s, tanks on'."""
+        return f"delay {self.delay_s:g} s, tanks {'on' if self.tanks else 'off'}"
 
 
 def balanced_latin_square(n: int) -> list[list[int]]:
@@ -54,23 +65,50 @@ def parse_strategies(text: str) -> list[str]:
     return items
 
 
+def parse_delays(text: str) -> list[float]:
+    """``--delays 0,0.05,0.1,0.2``: distinct delays each way, in [0, 0.5] s."""
+    try:
+        items = [float(t) for t in text.split(",") if t.strip()]
+    except ValueError:
+        items = []
+    if not items or len(set(items)) != len(items) or any(not 0 <= d <= 0.5 for d in items):
+        raise ConfigError(f"--delays {text!r}: expected a comma list of distinct delays in "
+                          "[0, 0.5] s, e.g. 0,0.05,0.1,0.2")
+    return items
+
+
+def parse_tanks(text: str) -> list[bool]:
+    """``--tanks off,on``."""
+    items = [t.strip() for t in text.split(",") if t.strip()]
+    if not items or any(t not in ("off", "on") for t in items) or len(set(items)) != len(items):
+        raise ConfigError(f"--tanks {text!r}: expected off, on or off,on")
+    return [t == "on" for t in items]
+
+
 def make_design(n_participants: int, strategies: list[str], seed: int,
-                training: bool = False) -> list[TrialSpec]:
+                training: bool = False, delays=(0.0,), tanks=(False,)) -> list[TrialSpec]:
     """Each participant gets a row of the balanced Latin square (strategy labels shuffled once,
-    seeded); trial seeds are derived from the study seed, participant and strategy."""
+    seeded); trial seeds are derived from the study seed, participant and strategy. With
+    several ``delays`` x ``tanks`` conditions, each strategy's trials run every condition in
+    turn with the same seed (common random numbers: the conditions differ only by the
+    condition)."""
     rng = np.random.default_rng([seed, 4242])
     labels = list(rng.permutation(strategies))
     square = balanced_latin_square(len(labels))
+    conditions = [(float(d), bool(t)) for d in delays for t in tanks]
     specs = []
     for p in range(n_participants):
         row = square[p % len(square)]
-        for order, c in enumerate(row, start=1):
+        order = 0
+        for c in row:
             s = labels[c]
             base = seed * 100_003 + p * 101 + STRATEGIES.index(s) * 7
-            if training:
-                specs.append(TrialSpec(participant_label(p), p, s, order, base + 50_000,
-                                       True))
-            specs.append(TrialSpec(participant_label(p), p, s, order, base))
+            for d, t in conditions:
+                order += 1
+                if training:
+                    specs.append(TrialSpec(participant_label(p), p, s, order, base + 50_000,
+                                           True, d, t))
+                specs.append(TrialSpec(participant_label(p), p, s, order, base, False, d, t))
     return specs
 
 
@@ -78,7 +116,8 @@ def write_design(specs: list[TrialSpec], path: Path) -> None:
     tmp = path.with_name(path.name + ".tmp")
     with tmp.open("w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["participant", "strategy", "order", "seed", "training"])
+        w.writerow(["participant", "strategy", "order", "seed", "training", "delay_s", "tanks"])
         for s in specs:
-            w.writerow([s.participant, s.strategy, s.order, s.seed, int(s.training)])
+            w.writerow([s.participant, s.strategy, s.order, s.seed, int(s.training),
+                        f"{s.delay_s:g}", int(s.tanks)])
     tmp.replace(path)

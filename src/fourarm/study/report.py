@@ -228,11 +228,13 @@ def load_study(out: Path):
 
 def build_report(out: Path, questionnaires: Path | None = None) -> dict:
     """Statistics, figures and report.html of the study in ``out``."""
+    from fourarm.study import conditions
     from fourarm.study.stats import analyse
 
     out = Path(out)
-    cfg, df = load_study(out)
+    cfg, df_all = load_study(out)
     strategies = cfg["strategies"]
+    df = conditions.baseline(df_all)  # the paper's statistics: one condition
     stats = analyse(df, strategies)
     stats["participants"] = {"kind": "virtual", "model": cfg.get("participant_model"),
                              "model_version": cfg.get("participant_model_version"),
@@ -262,16 +264,28 @@ def build_report(out: Path, questionnaires: Path | None = None) -> dict:
     df.attrs["out"] = str(out)
     stats["faulted_trials"] = faulted_trials(df)
     (out / "stats.json").write_text(json.dumps(stats, indent=2) + "\n")
+    cond_html = ""
+    for old in figs.glob("fig1[67]_*.png"):
+        old.unlink()
+    if conditions.has_conditions(df_all):
+        table = conditions.condition_table(df_all, strategies)
+        conditions.figures(table, strategies, figs)
+        _, tank_key = conditions.tank_figure(out, df_all, figs)
+        stats["conditions"] = {"table": table, "tank_trial": tank_key,
+                               "baseline": "no delay, tanks off (statistics above)",
+                               "limits": conditions.LIMITS}
+        cond_html = conditions.html_section(table, tank_key)
+        (out / "stats.json").write_text(json.dumps(stats, indent=2) + "\n")
     figure_11(df, strategies, stats, figs / "fig11_task.png")
     figure_12(df, strategies, stats, figs / "fig12_forces.png")
     if stats["study_II"]:
         figure_13(stats, figs / "fig13_coefficients.png")
         figure_14(stats, figs / "fig14_friedman.png")
-    _write_html(out, cfg, df, stats, figs)
+    _write_html(out, cfg, df, stats, figs, cond_html)
     return stats
 
 
-def _write_html(out, cfg, df, stats, figs):
+def _write_html(out, cfg, df, stats, figs, cond_html=""):
     from fourarm import __version__
 
     p = stats["participants"]
@@ -332,6 +346,7 @@ each participant in a balanced-Latin-square order, seed {cfg['seed']}, time limi
 if cfg.get('training') else ''}. {len(df)} scored trials{
 f", {len(failed)} failed (listed below)" if failed else ""}.</p>
 {failed_html}
+{cond_html}
 <h2>Study I: the four strategies</h2>
 <p>Jarque–Bera per strategy; normal → repeated-measures ANOVA + Tukey HSD (the paper's choice;
 the within-subject paired post-hoc is in stats.json and is the one we would trust); otherwise

@@ -55,7 +55,8 @@ METRIC_COLUMNS = (
     + [f"subtask_time_{k}_s" for k in range(1, 9)]
     + ["falls", "total_time_s", "success", "force_mean_left_n", "force_mean_right_n",
        "force_std_left_n", "force_std_right_n", "foot_effort_integral_s", "peak_fatigue",
-       "mode_switches_seen", "faulted"]
+       "mode_switches_seen", "faulted", "delay_s", "tanks", "energy_robots_out_j",
+       "energy_robots_in_j", "energy_platforms_out_j", "energy_platforms_in_j"]
 )
 
 
@@ -84,7 +85,7 @@ def run_one(spec_dict: dict, out_dir: str, max_time_s: float, population: dict) 
     final = Path(out_dir) / "trials" / spec.key
     try:
         pp = draw_population(population["n"], population["seed"])[spec.participant_index]
-        p = load_params(strategy=spec.strategy)
+        p = with_condition(load_params(strategy=spec.strategy), spec)
         r = run_trial_to_dir(p, final, seed=spec.seed, participant=pp, max_time_s=max_time_s,
                              spec=asdict(spec))
         return {"key": spec.key, "status": "ok", "wall_s": r.wall_s,
@@ -99,6 +100,16 @@ def run_one(spec_dict: dict, out_dir: str, max_time_s: float, population: dict) 
         replace_dir(tmp, final)
         return {"key": spec.key, "status": "failed", "error": str(exc),
                 "peak_rss_mb": _peak_rss_mb()}
+
+
+def with_condition(p, spec: TrialSpec):
+    """``p`` with the trial's network delay (each way) and passivity layer."""
+    import dataclasses
+
+    return dataclasses.replace(
+        p, delay=dataclasses.replace(p.delay, platform_to_robot_s=spec.delay_s,
+                                     robot_to_platform_s=spec.delay_s),
+        passivity=dataclasses.replace(p.passivity, energy_tanks=spec.tanks))
 
 
 def _worker_init(parent_pid: int) -> None:
@@ -175,7 +186,8 @@ def check_ray_address(address: str) -> None:
 def run_study(out: Path, n_participants: int = 12, strategies: list[str] | None = None,
               seed: int = 0, workers: int | None = None, ray_address: str | None = None,
               resume: bool = False, training: bool = False, max_time_s: float = 300.0,
-              progress: bool = True, analyse: bool = True) -> dict:
+              progress: bool = True, analyse: bool = True, delays=(0.0,),
+              tanks=(False,)) -> dict:
     """Run (or with ``resume`` continue) the study in ``out``; see the module docstring.
     Raises ConfigError before writing anything for a bad folder, an unreachable Ray cluster
     or another study's lock, and StudyInterrupted on Ctrl-C."""
@@ -184,7 +196,8 @@ def run_study(out: Path, n_participants: int = 12, strategies: list[str] | None 
     strategies = strategies or list(STRATEGIES)
     out = Path(out)
     config = {"participants": n_participants, "strategies": strategies, "seed": seed,
-              "training": training, "max_time_s": max_time_s}
+              "training": training, "max_time_s": max_time_s,
+              "delays": [float(d) for d in delays], "tanks": [bool(t) for t in tanks]}
     if ray_address is not None:
         check_ray_address(ray_address)
     for parent in [out, *out.parents]:
@@ -214,7 +227,8 @@ def _check_config(cfg_path: Path, config: dict, resume: bool, out: Path) -> None
     if not resume:
         raise ConfigError(f"--out {out}: a study is already there; use --resume to continue "
                           "it or choose another folder")
-    if {k: old.get(k) for k in config} != config:
+    defaults = {"delays": [0.0], "tanks": [False]}  # studies from before these existed
+    if {k: old.get(k, defaults.get(k)) for k in config} != config:
         raise ConfigError(f"--resume: the study in {out} was started with {old}, "
                           f"not {config}")
 
@@ -232,7 +246,7 @@ def _run_locked(out: Path, config: dict, cfg_path: Path, workers: int | None,
         os.replace(tmp, cfg_path)
     ensure_fresh_caches()  # here, once, before the workers load the compiled code
     specs = make_design(config["participants"], config["strategies"], config["seed"],
-                        config["training"])
+                        config["training"], config["delays"], config["tanks"])
     write_design(specs, out / "design.csv")
     trials = out / "trials"
     for tmp in stale_siblings(trials):
@@ -348,6 +362,11 @@ def _flat(m: dict, spec: TrialSpec) -> dict:
     for k in ("foot_effort_integral_s", "peak_fatigue", "mode_switches_seen"):
         row[k] = w.get(k)
     row["faulted"] = bool(m.get("faulted", False))  # the robots went to a safe stop
+    row["delay_s"], row["tanks"] = spec.delay_s, spec.tanks
+    e = m.get("control_energy_j", {})
+    for port in ("robots", "platforms"):
+        for way in ("out", "in"):
+            row[f"energy_{port}_{way}_j"] = e.get(f"{port}_{way}_j")
     return row
 
 

@@ -69,3 +69,25 @@ def trial_metrics(durations_s: Sequence[float | None], falls: int, log: dict,
         "force_mean_n": fm,
         "force_std_n": fs,
     }
+
+
+def control_energy(log: dict, dt_s: float) -> dict:
+    """Energy (J) the controllers delivered through their ports over the trial (``*_out_j``)
+    and took in (``*_in_j``), robots (F_R,c . v + T_R,c . omega) and platforms
+    (tau_M,c . xi_dot), from the logged commands and measured velocities."""
+    out = {}
+    for port in ("robots", "platforms"):
+        total = 0.0
+        p = 0.0
+        for s in ("left", "right"):
+            if port == "robots":
+                p = sum(np.asarray(log[f"{q}_{s}_{a}"], dtype=float)
+                        * np.asarray(log[f"{v}_{s}_{a}"], dtype=float)
+                        for q, v in (("fc", "v"), ("tc", "w")) for a in "xyz")
+            else:
+                p = sum(np.asarray(log[f"tau_m_{s}_{k}"], dtype=float)
+                        * np.asarray(log[f"xid_{s}_{k}"], dtype=float) for k in range(1, 6))
+            total = total + p
+        out[f"{port}_out_j"] = float(np.clip(total, 0, None).sum() * dt_s)
+        out[f"{port}_in_j"] = float(np.clip(-total, 0, None).sum() * dt_s)
+    return out

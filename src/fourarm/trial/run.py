@@ -21,7 +21,7 @@ from fourarm.params import STRATEGIES, Params
 from fourarm.progress import progress_bar
 from fourarm.sim.loop import ClosedLoop
 from fourarm.sim.replay import REPLAY_FILE, Recording
-from fourarm.task.metrics import trial_metrics
+from fourarm.task.metrics import control_energy, trial_metrics
 from fourarm.task.monitor import (
     current_subtask,
     detect_subtasks,
@@ -105,6 +105,7 @@ def trial_result(loop: ClosedLoop, op, p: Params, seed: int, wall: float,
     if hasattr(op, "workload_proxies"):
         m["workload_proxies"] = op.workload_proxies()
     m.update(safety_metrics(log, loop))
+    m["control_energy_j"] = control_energy(log, p.timing.control_dt_s)
     m["sim_time_s"] = loop.tick_count * p.timing.control_dt_s
     m["wall_time_s"] = wall
     return TrialResult(p, seed, participant, log, m, wall, recording)
