@@ -260,3 +260,23 @@ def test_the_replay_viewer_under_xvfb_shows_the_scene(played, tmp_path):
     finally:
         proc.terminate()
         proc.wait(timeout=10)
+
+
+def test_missed_deadlines_in_a_row_stop_the_robots(tmp_path):
+    """A clock that always wakes 10 ms late: every tick misses its deadline; 20 in a row trip
+    the safe stop, and the session is a faulted trial."""
+    from fourarm.play.session import FastClock, HumanFeet, KeyboardSource, run_session
+    from fourarm.sim.loop import ClosedLoop
+    from fourarm.sim.replay import Recording
+
+    class LateClock(FastClock):
+        def sleep_until(self, t):
+            self.t = max(self.t, t) + 0.010
+
+    p = load_params(strategy="U")
+    scripted = dv.ScriptedKeys.from_file(KEYS)
+    loop = ClosedLoop(p, HumanFeet(p, KeyboardSource(scripted.held_at)), max_time_s=1.0)
+    loop.recording = Recording(loop)
+    timing = run_session(p, loop, LateClock())
+    assert timing["tripped"] and timing["overruns"] >= 20
+    assert loop.faulted and loop.fault_reason == "control deadlines missed in a row"
