@@ -57,8 +57,7 @@ def main() -> None:
     feet = HumanFeet(p, KeyboardSource(bot.keys))
     loop = ClosedLoop(p, feet, seed=0, max_time_s=SECONDS)
     bot.loop, bot.feet = loop, feet
-    loop.recording = Recording(loop)
-    run_session(p, loop, FastClock())
+    run_session(p, loop, FastClock(), Recording(loop))
     durations, falls = detect_subtasks(loop.log.as_dict(), geometry_from_params(p))
     print("sub-task times", durations, "falls", falls)
     header = ["# U+F, seed 0, the default participant through the keyboard (tests/make_keys.py)"]

@@ -139,11 +139,12 @@ def test_a_study_across_delays_and_tanks(tmp_path):
 
     import pandas as pd
 
+    from fourarm.study.design import Conditions
     from fourarm.study.runner import run_study
 
     out = tmp_path / "s"
     s = run_study(out, 1, ["U"], seed=0, workers=1, max_time_s=3.0, progress=False,
-                  delays=[0.0, 0.2], tanks=[False, True])
+                  conditions=Conditions((0.0, 0.2), (False, True)))
     assert s["rows"] == 4 and s["failed"] == 0
     df = pd.read_csv(out / "metrics.csv")
     assert sorted(zip(df["delay_s"], df["tanks"], strict=True)) == [

@@ -80,7 +80,8 @@ def test_a_key_stream_grasps_and_lifts_in_uf(played):
     out, result, timing = played
     m = json.loads((out / "metrics.json").read_text())
     assert m["participant"] == "human:keyboard"
-    assert m["subtasks_completed"] >= 2 and m["subtask_times_s"][0] is not None
+    grasp, lift = m["subtask_times_s"][:2]  # sub-tasks 1 (grasp) and 2 (lift, in front)
+    assert grasp is not None and lift is not None and 0 < grasp + lift < 20.0
     assert m["falls"] == 0 and not m["faulted"]
     assert timing["ticks"] == 4000 and timing["overruns"] == 0
     for f in ("trial.parquet", "metrics.json", "forces.png", "replay.npz", "manifest.json"):
@@ -276,7 +277,6 @@ def test_missed_deadlines_in_a_row_stop_the_robots(tmp_path):
     p = load_params(strategy="U")
     scripted = dv.ScriptedKeys.from_file(KEYS)
     loop = ClosedLoop(p, HumanFeet(p, KeyboardSource(scripted.held_at)), max_time_s=1.0)
-    loop.recording = Recording(loop)
-    timing = run_session(p, loop, LateClock())
+    timing = run_session(p, loop, LateClock(), Recording(loop))
     assert timing["tripped"] and timing["overruns"] >= 20
     assert loop.faulted and loop.fault_reason == "control deadlines missed in a row"

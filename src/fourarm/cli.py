@@ -79,15 +79,15 @@ def cmd_demo(args) -> int:
 
 
 def cmd_study(args) -> int:
-    from fourarm.study.design import parse_delays, parse_strategies, parse_tanks
+    from fourarm.study.design import Conditions, parse_delays, parse_strategies, parse_tanks
     from fourarm.study.runner import run_study
 
     strategies = parse_strategies(args.strategies)
     s = run_study(Path(args.out), n_participants=args.participants, strategies=strategies,
                   seed=args.seed, workers=args.workers, ray_address=args.ray,
                   resume=args.resume, training=args.training, max_time_s=args.max_time_s,
-                  progress=not args.quiet, delays=parse_delays(args.delays),
-                  tanks=parse_tanks(args.tanks))
+                  progress=not args.quiet,
+                  conditions=Conditions(parse_delays(args.delays), parse_tanks(args.tanks)))
     print(f"study: {s['rows']} scored trials ({s['failed']} failed) in {s['wall_s']:.0f} s; "
           f"wrote {args.out}/metrics.csv, stats.json, report.html")
     return 0 if s["failed"] == 0 else 1

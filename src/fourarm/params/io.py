@@ -26,6 +26,7 @@ import tomli_w
 
 from fourarm.errors import ConfigError
 from fourarm.params.model import STRATEGIES, Params
+from fourarm.textfile import read_text
 
 
 def _allowed(meta: dict, default: Any) -> str:
@@ -149,19 +150,7 @@ def _check_consistency(p: Params) -> None:
 def read_toml(path: str | Path, what: str) -> dict:
     """The TOML file at ``path`` as a dict; ConfigError (one line, naming ``what``, e.g.
     ``--config``) when it is missing, a folder, unreadable, not UTF-8 text or not TOML."""
-    path = Path(path)
-    if path.is_dir():
-        raise ConfigError(f"{what} {path}: is a folder; give a TOML file")
-    try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise ConfigError(f"{what} {path}: cannot read ({exc.strerror or exc})") from None
-    if b"\x00" in raw:
-        raise ConfigError(f"{what} {path}: a binary file, not TOML text")
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise ConfigError(f"{what} {path}: not UTF-8 text (byte {exc.start})") from None
+    text = read_text(path, f"{what} {path}", "TOML")
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

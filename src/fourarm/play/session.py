@@ -201,17 +201,18 @@ def status_text(loop, subtask: int, t_s: float) -> tuple[str, str]:
     return left, right
 
 
-def run_session(p: Params, loop, clock, viewer=None, window=None, progress=None) -> dict:
-    """Tick the loop at the clock's pace until the time limit or the person ends it; the
-    viewer at ``FRAME_RATE_HZ``. Returns the timing summary (``DeadlineMonitor.summary``
-    and the share of the period the loop used)."""
+def run_session(p: Params, loop, clock, recording=None, viewer=None, window=None,
+                progress=None) -> dict:
+    """Tick the loop at the clock's pace until the time limit or the person ends it, storing
+    the replay keyframes in ``recording`` (:class:`fourarm.sim.replay.Recording`); the viewer
+    at ``FRAME_RATE_HZ``. Returns the timing summary (``DeadlineMonitor.summary`` and the
+    share of the period the loop used)."""
     from fourarm.strategies.tick import trip_records
     from fourarm.task.monitor import detect_subtasks, geometry_from_params
 
     dt = loop.dt
     monitor = DeadlineMonitor(dt, MISSES_TO_STOP)
     frame_every = max(1, int(1.0 / (FRAME_RATE_HZ * dt)))
-    rec = loop.recording
     geom = geometry_from_params(p)
     subtask, busy = 1, []
     start = clock.now()
@@ -225,7 +226,8 @@ def run_session(p: Params, loop, clock, viewer=None, window=None, progress=None)
             window.poll()
         if not loop.advance(1) or loop.operator.done:
             break
-        rec.keyframe()
+        if recording is not None:
+            recording.keyframe()
         k = loop.tick_count
         if k % frame_every == 0:
             if k % (frame_every * 33) == 0:  # the live sub-task, once a second
@@ -294,16 +296,16 @@ def play(p: Params, out: Path, device: str = "keyboard", max_time_s: float = 300
             other = VirtualParticipant(ParticipantParams(), p, seed)
         op = HumanFeet(p, source, other, foot)
         loop = ClosedLoop(p, op, seed=seed, max_time_s=max_time_s, variant=variant)
-        loop.recording = Recording(loop)
-        loop.recording.keyframe()
+        recording = Recording(loop)
+        recording.keyframe()
         if viewer:
 
             handle = open_viewer(loop.twin.model, loop.twin.data)
         clock = FastClock() if fast or not live and not viewer else WallClock()
         t0 = time.perf_counter()
-        timing = run_session(p, loop, clock, handle, window)
+        timing = run_session(p, loop, clock, recording, handle, window)
         wall = time.perf_counter() - t0
-        result = trial_result(loop, op, p, seed, wall, loop.recording)
+        result = trial_result(loop, op, p, seed, wall, recording)
         result.metrics["play_timing"] = timing
         write_trial_files(result, tmp)
         replace_dir(tmp, Path(out))

@@ -10,13 +10,16 @@ import math
 
 import numpy as np
 
+from fourarm.params.lwr import (  # noqa: F401 - re-exported: the arm's numbers in one place
+    JOINT_LIMITS_DEG,
+    TORQUE_LIMITS_NM,
+    VELOCITY_LIMITS_DEG_S,
+)
+
 # Offsets along z between successive joints (base -> J1 ... J7 -> flange), m.
 LINK_OFFSETS_M = (0.11, 0.2005, 0.20, 0.20, 0.20, 0.19, 0.078)
 # Joint axes in their link frames at q = 0 (z, -y, z, y, z, -y, z).
 JOINT_AXES = ((0, 0, 1), (0, -1, 0), (0, 0, 1), (0, 1, 0), (0, 0, 1), (0, -1, 0), (0, 0, 1))
-JOINT_LIMITS_DEG = (170, 120, 170, 120, 170, 120, 170)
-TORQUE_LIMITS_NM = (176, 176, 100, 100, 100, 38, 38)
-VELOCITY_LIMITS_DEG_S = (110, 110, 128, 128, 204, 184, 184)
 # Approximate link masses from a dynamic identification (17.5 kg in all).
 LINK_MASSES_KG = (4.0, 4.0, 3.0, 2.7, 1.7, 1.8, 0.3)
 # Reflected rotor inertia (armature) per joint, kg m^2: our plausible values for a 1:160 harmonic

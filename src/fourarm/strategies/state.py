@@ -35,9 +35,9 @@ from fourarm.control.telefunction import (
     pose_map_uncoordinated,
 )
 from fourarm.jit import as_record
+from fourarm.params.lwr import JOINT_LIMITS_DEG, VELOCITY_LIMITS_DEG_S
 from fourarm.params.model import Params
 from fourarm.percept import MODE_NAMES
-from fourarm.sim.kinematics import JOINT_LIMITS_DEG, VELOCITY_LIMITS_DEG_S
 
 LEFT, RIGHT = 0, 1
 # modes of Figure 4 (integers in the compiled tick, names in telemetry and logs)

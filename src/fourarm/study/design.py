@@ -5,12 +5,35 @@ from __future__ import annotations
 import csv
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
 from fourarm.errors import ConfigError
 from fourarm.operator.population import participant_label
 from fourarm.params import STRATEGIES
+
+# the columns of metrics.csv (one row per scored trial)
+METRIC_COLUMNS = (
+    ["participant", "strategy", "order", "seed", "subtasks_completed"]
+    + [f"efficiency_{k}" for k in range(1, 9)]
+    + [f"subtask_time_{k}_s" for k in range(1, 9)]
+    + ["falls", "total_time_s", "success", "force_mean_left_n", "force_mean_right_n",
+       "force_std_left_n", "force_std_right_n", "foot_effort_integral_s", "peak_fatigue",
+       "mode_switches_seen", "faulted", "delay_s", "tanks", "energy_robots_out_j",
+       "energy_robots_in_j", "energy_platforms_out_j", "energy_platforms_in_j"]
+)
+
+
+class Conditions(NamedTuple):
+    """The network delays (s, each way) x passivity layer (off/on) a study crosses with its
+    strategies; one condition (no delay, tanks off) by default."""
+
+    delays: tuple = (0.0,)
+    tanks: tuple = (False,)
+
+
+BASELINE = Conditions()  # no delay, tanks off
 
 
 @dataclass(frozen=True)
@@ -86,16 +109,17 @@ def parse_tanks(text: str) -> list[bool]:
 
 
 def make_design(n_participants: int, strategies: list[str], seed: int,
-                training: bool = False, delays=(0.0,), tanks=(False,)) -> list[TrialSpec]:
+                training: bool = False, conditions: Conditions = BASELINE
+                ) -> list[TrialSpec]:
     """Each participant gets a row of the balanced Latin square (strategy labels shuffled once,
     seeded); trial seeds are derived from the study seed, participant and strategy. With
-    several ``delays`` x ``tanks`` conditions, each strategy's trials run every condition in
+    several ``conditions`` (delays x tanks), each strategy's trials run every condition in
     turn with the same seed (common random numbers: the conditions differ only by the
     condition)."""
     rng = np.random.default_rng([seed, 4242])
     labels = list(rng.permutation(strategies))
     square = balanced_latin_square(len(labels))
-    conditions = [(float(d), bool(t)) for d in delays for t in tanks]
+    pairs = [(float(d), bool(t)) for d in conditions.delays for t in conditions.tanks]
     specs = []
     for p in range(n_participants):
         row = square[p % len(square)]
@@ -103,7 +127,7 @@ def make_design(n_participants: int, strategies: list[str], seed: int,
         for c in row:
             s = labels[c]
             base = seed * 100_003 + p * 101 + STRATEGIES.index(s) * 7
-            for d, t in conditions:
+            for d, t in pairs:
                 order += 1
                 if training:
                     specs.append(TrialSpec(participant_label(p), p, s, order, base + 50_000,

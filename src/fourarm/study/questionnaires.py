@@ -22,6 +22,7 @@ import numpy as np
 import pandas as pd
 
 from fourarm.errors import ConfigError
+from fourarm.textfile import read_text
 
 TLX = ["tlx_performance", "tlx_effort", "tlx_frustration", "tlx_mental", "tlx_physical",
        "tlx_temporal"]
@@ -69,16 +70,7 @@ def read_answers(path: Path, participants: list[str] | None = None,
     case-sensitive: 'u+f' is not 'U+F'); a row with no answer at all (an unfilled template);
     the same participant and strategy answered twice (identical or not)."""
     what = f"--questionnaires {path}"
-    try:
-        raw = Path(path).read_bytes()
-    except OSError as exc:
-        raise ConfigError(f"{what}: cannot read ({exc.strerror or exc})") from None
-    if b"\x00" in raw:
-        raise ConfigError(f"{what}: a binary file, not a CSV table")
-    try:
-        text = raw.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        raise ConfigError(f"{what}: not UTF-8 text (byte {exc.start})") from None
+    text = read_text(path, what, "a CSV table")
     reader = csv.reader(text.splitlines())
     header = next(reader, None)
     if not header or not any(h.strip() for h in header):

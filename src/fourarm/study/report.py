@@ -202,7 +202,7 @@ def load_study(out: Path):
     """(study.json, metrics.csv as a DataFrame) of a study folder; ConfigError (one line)
     when either is missing, damaged, empty or lacks the expected columns."""
     from fourarm.errors import ConfigError
-    from fourarm.study.runner import METRIC_COLUMNS
+    from fourarm.study.design import METRIC_COLUMNS
     from fourarm.trial.folder import read_json
 
     out = Path(out)

@@ -35,7 +35,14 @@ from pathlib import Path
 
 from fourarm.errors import ConfigError, FourArmError
 from fourarm.progress import progress_bar
-from fourarm.study.design import TrialSpec, make_design, write_design
+from fourarm.study.design import (
+    BASELINE,
+    METRIC_COLUMNS,
+    Conditions,
+    TrialSpec,
+    make_design,
+    write_design,
+)
 from fourarm.trial.folder import (
     read_json,
     replace_dir,
@@ -49,15 +56,6 @@ RAY_CONNECT_TIMEOUT_S = 5.0  # a cluster that does not answer within this is unr
 class StudyInterrupted(FourArmError):
     """The study was stopped (Ctrl-C): finished trials are kept, ``--resume`` continues."""
 
-METRIC_COLUMNS = (
-    ["participant", "strategy", "order", "seed", "subtasks_completed"]
-    + [f"efficiency_{k}" for k in range(1, 9)]
-    + [f"subtask_time_{k}_s" for k in range(1, 9)]
-    + ["falls", "total_time_s", "success", "force_mean_left_n", "force_mean_right_n",
-       "force_std_left_n", "force_std_right_n", "foot_effort_integral_s", "peak_fatigue",
-       "mode_switches_seen", "faulted", "delay_s", "tanks", "energy_robots_out_j",
-       "energy_robots_in_j", "energy_platforms_out_j", "energy_platforms_in_j"]
-)
 
 
 def trial_complete(trial_dir: Path, spec: TrialSpec | None = None) -> bool:
@@ -186,8 +184,8 @@ def check_ray_address(address: str) -> None:
 def run_study(out: Path, n_participants: int = 12, strategies: list[str] | None = None,
               seed: int = 0, workers: int | None = None, ray_address: str | None = None,
               resume: bool = False, training: bool = False, max_time_s: float = 300.0,
-              progress: bool = True, analyse: bool = True, delays=(0.0,),
-              tanks=(False,)) -> dict:
+              progress: bool = True, analyse: bool = True,
+              conditions: Conditions = BASELINE) -> dict:
     """Run (or with ``resume`` continue) the study in ``out``; see the module docstring.
     Raises ConfigError before writing anything for a bad folder, an unreachable Ray cluster
     or another study's lock, and StudyInterrupted on Ctrl-C."""
@@ -197,7 +195,8 @@ def run_study(out: Path, n_participants: int = 12, strategies: list[str] | None 
     out = Path(out)
     config = {"participants": n_participants, "strategies": strategies, "seed": seed,
               "training": training, "max_time_s": max_time_s,
-              "delays": [float(d) for d in delays], "tanks": [bool(t) for t in tanks]}
+              "delays": [float(d) for d in conditions.delays],
+              "tanks": [bool(t) for t in conditions.tanks]}
     if ray_address is not None:
         check_ray_address(ray_address)
     for parent in [out, *out.parents]:
@@ -246,7 +245,7 @@ def _run_locked(out: Path, config: dict, cfg_path: Path, workers: int | None,
         os.replace(tmp, cfg_path)
     ensure_fresh_caches()  # here, once, before the workers load the compiled code
     specs = make_design(config["participants"], config["strategies"], config["seed"],
-                        config["training"], config["delays"], config["tanks"])
+                        config["training"], Conditions(config["delays"], config["tanks"]))
     write_design(specs, out / "design.csv")
     trials = out / "trials"
     for tmp in stale_siblings(trials):
