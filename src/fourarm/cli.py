@@ -59,7 +59,8 @@ def cmd_run(args) -> int:
     out = Path(args.out or f"out/run_{strategy.name}_seed{args.seed}")
     result = run_trial_to_dir(
         p, out, seed=args.seed, participant=args.participant, max_time_s=args.max_time_s,
-        video=args.video, progress=not args.quiet, rerun=args.rerun, variant=strategy.name)
+        video=args.video, progress=not args.quiet, rerun=args.rerun, variant=strategy.name,
+        mcap=args.mcap)
     m = result.metrics
     print(f"{strategy.name}: {m['subtasks_completed']}/8 sub-tasks, falls {m['falls']}, "
           f"success {m['success']:.3f}, wrote {out}/")
@@ -191,6 +192,8 @@ def build_parser() -> argparse.ArgumentParser:
     sr.add_argument("--video", action="store_true", help="also write trial.mp4")
     sr.add_argument("--rerun", action="store_true",
                     help="also write trial.rrd (Rerun: 3D scene and signals)")
+    sr.add_argument("--mcap", action="store_true",
+                    help="also write trial.mcap (ROS 2 schemas: Foxglove, ros2 bag)")
     sr.add_argument("--quiet", action="store_true", help="no progress bar")
     sr.set_defaults(func=cmd_run)
 

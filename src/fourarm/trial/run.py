@@ -126,11 +126,12 @@ def run_trial_to_dir(p: Params, out: Path, seed: int = 0, participant: str = "de
                      max_time_s: float = 300.0, video: bool = False,
                      progress: bool = False, rerun: bool = False,
                      on_loop=None, *, variant: str | None = None,
-                     spec: dict | None = None) -> TrialResult:
+                     spec: dict | None = None, mcap: bool = False) -> TrialResult:
     """Run one trial into the folder ``out`` (:mod:`fourarm.trial.folder`): the path and the
     participant are checked before anything runs; the files are written into a temporary
     sibling, with ``spec.json`` (a study's trial spec, if given) and the manifest last, and
-    the folder replaces ``out`` as a whole."""
+    the folder replaces ``out`` as a whole. ``mcap``: also ``trial.mcap`` (ROS 2 schemas,
+    :mod:`fourarm.bridge.mcap_log`)."""
     from fourarm.operator.population import load_participant
 
     out = Path(out)
@@ -148,6 +149,10 @@ def run_trial_to_dir(p: Params, out: Path, seed: int = 0, participant: str = "de
         if vw is not None:
             vw.close()
             vw = None
+        if mcap:
+            from fourarm.bridge.mcap_log import write_mcap
+
+            write_mcap(result.log, tmp / "trial.mcap")
         write_trial_files(result, tmp, spec, rerun)
         replace_dir(tmp, out)
     except BaseException:
