@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fourarm.bridge.messages import MSGDEFS, stamp
 from fourarm.sim.log_schema import SIDES
 
 PLATFORM_JOINTS = ("x", "y", "pitch", "roll", "yaw")
@@ -26,9 +27,10 @@ TOPICS = ("palm_pose", "palm_twist", "wrench_command", "joint_states", "platform
 
 
 def _header(t_s: float, frame: str) -> dict:
-    sec = int(t_s // 1)
-    return {"stamp": {"sec": sec, "nanosec": int(round((t_s - sec) * 1e9)) % 1_000_000_000},
-            "frame_id": frame}
+    """A std_msgs/Header as the ROS 2 serializer takes it (the stamp of
+    :func:`fourarm.bridge.messages.stamp`)."""
+    st = stamp(t_s)
+    return {"stamp": {"sec": st.sec, "nanosec": st.nanosec}, "frame_id": frame}
 
 
 def _quat_from_normal(n: np.ndarray) -> dict:
@@ -48,8 +50,6 @@ def write_mcap(log: dict, path: Path) -> int:
     """The trial ``log`` (columns of ``fourarm.sim.log_schema``) as ``path``; returns the
     number of messages written."""
     from mcap_ros2.writer import Writer
-
-    from fourarm.bridge.messages import MSGDEFS
 
     def col(name):
         return np.asarray(log[name], dtype=float)

@@ -16,10 +16,12 @@ class Time(IdlStruct, typename="builtin_interfaces::msg::dds_::Time_"):
     sec: int32 = 0
     nanosec: uint32 = 0
 
+
 @dataclass
 class Header(IdlStruct, typename="std_msgs::msg::dds_::Header_"):
     stamp: Time = field(default_factory=Time)
     frame_id: str = ""
+
 
 @dataclass
 class Vector3(IdlStruct, typename="geometry_msgs::msg::dds_::Vector3_"):
@@ -27,11 +29,13 @@ class Vector3(IdlStruct, typename="geometry_msgs::msg::dds_::Vector3_"):
     y: float64 = 0.0
     z: float64 = 0.0
 
+
 @dataclass
 class Point(IdlStruct, typename="geometry_msgs::msg::dds_::Point_"):
     x: float64 = 0.0
     y: float64 = 0.0
     z: float64 = 0.0
+
 
 @dataclass
 class Quaternion(IdlStruct, typename="geometry_msgs::msg::dds_::Quaternion_"):
@@ -40,35 +44,42 @@ class Quaternion(IdlStruct, typename="geometry_msgs::msg::dds_::Quaternion_"):
     z: float64 = 0.0
     w: float64 = 1.0
 
+
 @dataclass
 class Pose(IdlStruct, typename="geometry_msgs::msg::dds_::Pose_"):
     position: Point = field(default_factory=Point)
     orientation: Quaternion = field(default_factory=Quaternion)
+
 
 @dataclass
 class PoseStamped(IdlStruct, typename="geometry_msgs::msg::dds_::PoseStamped_"):
     header: Header = field(default_factory=Header)
     pose: Pose = field(default_factory=Pose)
 
+
 @dataclass
 class Twist(IdlStruct, typename="geometry_msgs::msg::dds_::Twist_"):
     linear: Vector3 = field(default_factory=Vector3)
     angular: Vector3 = field(default_factory=Vector3)
+
 
 @dataclass
 class TwistStamped(IdlStruct, typename="geometry_msgs::msg::dds_::TwistStamped_"):
     header: Header = field(default_factory=Header)
     twist: Twist = field(default_factory=Twist)
 
+
 @dataclass
 class Wrench(IdlStruct, typename="geometry_msgs::msg::dds_::Wrench_"):
     force: Vector3 = field(default_factory=Vector3)
     torque: Vector3 = field(default_factory=Vector3)
 
+
 @dataclass
 class WrenchStamped(IdlStruct, typename="geometry_msgs::msg::dds_::WrenchStamped_"):
     header: Header = field(default_factory=Header)
     wrench: Wrench = field(default_factory=Wrench)
+
 
 @dataclass
 class JointState(IdlStruct, typename="sensor_msgs::msg::dds_::JointState_"):
@@ -78,16 +89,20 @@ class JointState(IdlStruct, typename="sensor_msgs::msg::dds_::JointState_"):
     velocity: sequence[float64] = field(default_factory=list)
     effort: sequence[float64] = field(default_factory=list)
 
+
 MESSAGE_TYPES = (Time, Header, Vector3, Point, Quaternion, Pose, PoseStamped, Twist,
                  TwistStamped, Wrench, WrenchStamped, JointState)
+
 
 def stamp(t_s: float) -> Time:
     """A ROS time from seconds (trial time)."""
     sec = int(t_s // 1)
     return Time(sec=sec, nanosec=int(round((t_s - sec) * 1e9)) % 1_000_000_000)
 
+
 def seconds(t: Time) -> float:
     return t.sec + t.nanosec * 1e-9
+
 
 # ROS 2 message definitions (the .msg files, dependencies after a line of '='), as MCAP
 # schemas with encoding ros2msg (Foxglove and ros2 bag read them)
@@ -95,11 +110,13 @@ _TIME = "int32 sec\nuint32 nanosec\n"
 _HEADER = "builtin_interfaces/Time stamp\nstring frame_id\n"
 _VECTOR3 = "float64 x\nfloat64 y\nfloat64 z\n"
 
+
 def _defs(main: str, *deps: tuple[str, str]) -> str:
     text = main
     for name, body in deps:
         text += "=" * 80 + f"\nMSG: {name}\n{body}"
     return text
+
 
 MSGDEFS = {
     "sensor_msgs/msg/JointState": _defs(
