@@ -98,24 +98,44 @@ def _lost(net: NetState, rng: np.random.Generator) -> bool:
 
 
 @jit
+def _book(net: NetState, ring: np.ndarray, due: np.ndarray, delay: int,
+          rng: np.random.Generator) -> int:
+    """The ring slot of a message sent now, its delivery tick booked in ``due``; -1 when the
+    message is lost."""
+    if _lost(net, rng):
+        return -1
+    j = (ring[0] + ring[1]) % due.shape[0]
+    when = _due(net, ring, delay, rng)
+    due[j] = when
+    ring[2] = when
+    ring[1] += 1
+    return j
+
+
+@jit
+def _pop_due(net: NetState, ring: np.ndarray, due: np.ndarray) -> int:
+    """The oldest queued message's slot, taken off the queue, if it is due now; else -1."""
+    if ring[1] == 0 or due[ring[0]] > net.tick[0]:
+        return -1
+    j = ring[0]
+    ring[0] = (j + 1) % due.shape[0]
+    ring[1] -= 1
+    return j
+
+
+@jit
 def send_up(net: NetState, stamps: np.ndarray, rng: np.random.Generator) -> None:
     """Queue this tick's platform message (the platforms' own state, the energy their tanks
     send)."""
-    ring = net.up_ring
-    if _lost(net, rng):
+    j = _book(net, net.up_ring, net.up_due, net.up_ticks, rng)
+    if j < 0:
         return
-    cap = net.up_due.shape[0]
-    j = (ring[0] + ring[1]) % cap
     for i in range(2):
         for r in range(5):
             net.up_xi[j, i, r] = net.xi[i, r]
             net.up_xi_dot[j, i, r] = net.xi_dot[i, r]
         net.up_energy[j, i] = net.energy_up[i]
         net.up_stamp[j, i] = stamps[i]
-    due = _due(net, ring, net.up_ticks, rng)
-    net.up_due[j] = due
-    ring[2] = due
-    ring[1] += 1
 
 
 @jit
@@ -124,20 +144,17 @@ def deliver_up(net: NetState, xi: np.ndarray, xi_dot: np.ndarray, stamps: np.nda
     """Every queued platform message due by now: the last one's state into ``xi``,
     ``xi_dot`` and its time stamps into ``stamps`` (2,; -inf before the first); the energy
     of all of them into ``energy_in`` (2,)."""
-    ring = net.up_ring
-    cap = net.up_due.shape[0]
     energy_in[0] = 0.0
     energy_in[1] = 0.0
-    while ring[1] > 0 and net.up_due[ring[0]] <= net.tick[0]:
-        j = ring[0]
+    j = _pop_due(net, net.up_ring, net.up_due)
+    while j >= 0:
         for i in range(2):
             for r in range(5):
                 net.got_xi[i, r] = net.up_xi[j, i, r]
                 net.got_xi_dot[i, r] = net.up_xi_dot[j, i, r]
             energy_in[i] += net.up_energy[j, i]
             net.got_stamp[i] = net.up_stamp[j, i]
-        ring[0] = (j + 1) % cap
-        ring[1] -= 1
+        j = _pop_due(net, net.up_ring, net.up_due)
     for i in range(2):
         for r in range(5):
             xi[i, r] = net.got_xi[i, r]
@@ -149,38 +166,28 @@ def deliver_up(net: NetState, xi: np.ndarray, xi_dot: np.ndarray, stamps: np.nda
 def send_down(net: NetState, tau: np.ndarray, energy: np.ndarray,
               rng: np.random.Generator) -> None:
     """Queue the strategy's platform torques and the robots' tank energy."""
-    ring = net.down_ring
-    if _lost(net, rng):
+    j = _book(net, net.down_ring, net.down_due, net.down_ticks, rng)
+    if j < 0:
         return
-    cap = net.down_due.shape[0]
-    j = (ring[0] + ring[1]) % cap
     for i in range(2):
         for r in range(5):
             net.down_tau[j, i, r] = tau[i, r]
         net.down_energy[j, i] = energy[i]
-    due = _due(net, ring, net.down_ticks, rng)
-    net.down_due[j] = due
-    ring[2] = due
-    ring[1] += 1
 
 
 @jit
 def deliver_down(net: NetState) -> None:
     """Every queued command due by now: the last one's torques into ``got_tau``, the energy
     of all of them into ``energy_down``."""
-    ring = net.down_ring
-    cap = net.down_due.shape[0]
     net.energy_down[0] = 0.0
     net.energy_down[1] = 0.0
-    while ring[1] > 0 and net.down_due[ring[0]] <= net.tick[0]:
-        j = ring[0]
+    j = _pop_due(net, net.down_ring, net.down_due)
+    while j >= 0:
         for i in range(2):
             for r in range(5):
                 net.got_tau[i, r] = net.down_tau[j, i, r]
             net.energy_down[i] += net.down_energy[j, i]
-        ring[0] = (j + 1) % cap
-        ring[1] -= 1
-
+        j = _pop_due(net, net.down_ring, net.down_due)
 
 def prefill(net: NetState, xi: np.ndarray, xi_dot: np.ndarray, dt_s: float) -> None:
     """The link ran before the trial began: the up queue holds the platforms' messages of
