@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -11,6 +12,7 @@ from fourarm.errors import ConfigError, FourArmError
 from fourarm.params import STRATEGIES, load_params, params_to_json, params_to_toml
 
 EXIT_FAULTED = 3  # `run`: the trial ran, but the robots went to a safe stop
+EXIT_DEVICES_LOST = 4  # `control`, `run --bridge`: the devices went silent; trial written
 
 
 class _Parser(argparse.ArgumentParser):
@@ -57,6 +59,11 @@ def cmd_run(args) -> int:
     strategy = registry.get(args.strategy)  # the paper's four or a registered variant
     p = load_params(args.config, strategy.base)
     out = Path(args.out or f"out/run_{strategy.name}_seed{args.seed}")
+    if args.bridge:
+        return _run_bridged(args, p, out)
+    if args.rate_hz:
+        raise ConfigError("--rate-hz is an option of the bridge: add --bridge, or set "
+                          "[timing] control_dt_s in a --config file")
     result = run_trial_to_dir(
         p, out, seed=args.seed, participant=args.participant, max_time_s=args.max_time_s,
         video=args.video, progress=not args.quiet, rerun=args.rerun, variant=strategy.name,
@@ -69,6 +76,98 @@ def cmd_run(args) -> int:
               f"{m['fault_reason']} (trial faulted)", file=sys.stderr)
         return EXIT_FAULTED
     return 0
+
+
+def _bridge_outcome(name: str, m: dict, out: Path, rc: int, message: str) -> int:
+    """One line for the trial, one for how the bridge ended; the exit status."""
+    if not m:
+        print(f"fourarm: error: {message}", file=sys.stderr)
+        return rc or 1
+    b = m.get("bridge", {})
+    period = b.get("period") or {}
+    print(f"{name}: {m['subtasks_completed']}/8 sub-tasks, falls {m['falls']}, success "
+          f"{m['success']:.3f} over the bridge ({b.get('mode')}, tick period p50 "
+          f"{period.get('period_p50_ms') or 0:.2f} ms, p99 {period.get('period_p99_ms') or 0:.2f}"
+          f" ms), wrote {out}/")
+    if rc == EXIT_DEVICES_LOST:
+        print(f"fourarm: {message}", file=sys.stderr)
+        return rc
+    if message:
+        print(f"fourarm: {message}", file=sys.stderr)
+    if m.get("faulted"):
+        print(f"fourarm: the robots went to a safe stop at t = {m['fault_t_s']:.2f} s: "
+              f"{m['fault_reason']} (trial faulted)", file=sys.stderr)
+        return EXIT_FAULTED
+    return rc
+
+
+def _run_bridged(args, p, out: Path) -> int:
+    from fourarm.bridge.launch import at_rate, run_bridged
+    from fourarm.trial.folder import check_out_dir
+
+    at_rate(p, args.rate_hz)  # a bad rate fails here, before any process starts
+    check_out_dir(out).rmdir()  # the path is usable (the controller writes it)
+    if args.video or args.rerun:
+        raise ConfigError("--video and --rerun need the twin in this process: run without "
+                          "--bridge, or replay the trial")
+    if args.domain_id is None:
+        args.domain_id = 100 + os.getpid() % 100  # a domain of its own per run
+    rc, m, message = run_bridged(args, out)
+    return _bridge_outcome(args.strategy, m, out, rc, message)
+
+
+def cmd_control(args) -> int:
+    from fourarm.bridge.launch import at_rate, control_to_dir
+    from fourarm.strategies import registry
+
+    strategy = registry.get(args.strategy)
+    p = at_rate(load_params(args.config, strategy.base), args.rate_hz)
+    out = Path(args.out or f"out/control_{strategy.name}_seed{args.seed}")
+    rc, m, message = control_to_dir(
+        p, out, variant=strategy.name, seed=args.seed, participant=args.participant_name,
+        mcap=args.mcap, mode=args.bridge, max_time_s=args.max_time_s,
+        domain_id=args.domain_id or 0, interface=args.interface,
+        watchdog_periods=args.watchdog_periods, give_up_s=args.give_up_s)
+    return _bridge_outcome(strategy.name, m, out, rc, message)
+
+
+def cmd_serve(args) -> int:
+    from fourarm.bridge.launch import at_rate
+    from fourarm.bridge.standin import serve
+    from fourarm.operator.population import load_participant
+    from fourarm.strategies import registry
+
+    strategy = registry.get(args.strategy)
+    p = at_rate(load_params(args.config, strategy.base), args.rate_hz)
+    participant = args.participant
+    if participant not in ("default", "scripted"):
+        participant = load_participant(participant)  # a bad file fails here
+    return serve(p, Path(args.report) if args.report else None, participant=participant,
+                 seed=args.seed, max_time_s=args.max_time_s, mode=args.bridge,
+                 domain_id=args.domain_id or 0, interface=args.interface,
+                 variant=strategy.name, watchdog_periods=args.watchdog_periods,
+                 give_up_s=args.give_up_s)
+
+
+def _bridge_options(sp, required: bool) -> None:
+    """The options the bridge's three commands share."""
+    from fourarm.bridge.watchdog import DEFAULT_GIVE_UP_S, DEFAULT_PERIODS
+
+    if required:
+        sp.add_argument("--bridge", choices=("lockstep", "realtime"), default="lockstep",
+                        help="lockstep: the devices step when the commands arrive (bit for "
+                             "bit the in-process trial); realtime: both at wall-clock pace")
+    sp.add_argument("--domain-id", type=_number(int, "a DDS domain id 0-232", 0, 233),
+                    default=None, help="DDS domain (default 0; run --bridge: one of its own)")
+    sp.add_argument("--interface", default="lo", metavar="NAME",
+                    help="network interface DDS may use (default lo: loopback only)")
+    sp.add_argument("--rate-hz", type=int, choices=(200, 1000), default=None,
+                    help="control rate (default 200 Hz, Appendix B; 1000: as KUKA FRI)")
+    sp.add_argument("--watchdog-periods", type=_at_least_one, default=DEFAULT_PERIODS,
+                    help="silent control periods before the arms hold and the platforms are "
+                         f"freed (default {DEFAULT_PERIODS}: 50 ms at 200 Hz)")
+    sp.add_argument("--give-up-s", type=_positive_float, default=DEFAULT_GIVE_UP_S,
+                    help=f"silence that ends the run (default {DEFAULT_GIVE_UP_S:g} s)")
 
 
 def cmd_demo(args) -> int:
@@ -195,7 +294,37 @@ def build_parser() -> argparse.ArgumentParser:
     sr.add_argument("--mcap", action="store_true",
                     help="also write trial.mcap (ROS 2 schemas: Foxglove, ros2 bag)")
     sr.add_argument("--quiet", action="store_true", help="no progress bar")
+    sr.add_argument("--bridge", choices=("lockstep", "realtime"), default=None,
+                    help="run the stand-in (fourarm serve) and the controller (fourarm "
+                         "control) as two processes over DDS on loopback")
+    _bridge_options(sr, required=False)
     sr.set_defaults(func=cmd_run)
+
+    sc = sub.add_parser("control", help="the strategy loop over DDS (ROS 2 topics): drives "
+                        "the devices that publish the state; writes the trial files")
+    sc.add_argument("--strategy", required=True, metavar="S")
+    sc.add_argument("--config", metavar="FILE")
+    sc.add_argument("--seed", type=_positive_int, default=0, help="recorded in the metrics")
+    sc.add_argument("--max-time-s", type=_positive_float, default=300.0)
+    sc.add_argument("--out", metavar="DIR")
+    sc.add_argument("--mcap", action="store_true", help="also write trial.mcap")
+    sc.add_argument("--participant-name", default="devices", help=argparse.SUPPRESS)
+    sc.add_argument("--quiet", action="store_true")
+    _bridge_options(sc, required=True)
+    sc.set_defaults(func=cmd_control)
+
+    sv = sub.add_parser("serve", help="a stand-in for the hardware: the twin and a virtual "
+                        "participant behind the drivers' DDS topics")
+    sv.add_argument("--strategy", required=True, metavar="S",
+                    help="the strategy the participant is told it uses")
+    sv.add_argument("--participant", default="default",
+                    help="'default', 'scripted' or a TOML file of participant parameters")
+    sv.add_argument("--config", metavar="FILE")
+    sv.add_argument("--seed", type=_positive_int, default=0)
+    sv.add_argument("--max-time-s", type=_positive_float, default=300.0)
+    sv.add_argument("--report", metavar="FILE", help="write the devices' report (JSON)")
+    _bridge_options(sv, required=True)
+    sv.set_defaults(func=cmd_serve)
 
     sd = sub.add_parser("demo", help="all four strategies, a comparison table, out/demo/")
     sd.add_argument("--out", default="out/demo", metavar="DIR")
@@ -288,7 +417,7 @@ def _check_mujoco_gl() -> str | None:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    if args.command in ("run", "demo", "study", "bench", "play", "replay"):
+    if args.command in ("run", "demo", "study", "bench", "play", "replay", "serve"):
         problem = _check_mujoco_gl()
         if problem:
             print(f"fourarm: error: {problem}", file=sys.stderr)

@@ -8,7 +8,7 @@ but the ``cyclonedds`` wheel. Field names and order follow the ROS 2 ``.msg`` de
 from dataclasses import dataclass, field
 
 from cyclonedds.idl import IdlStruct
-from cyclonedds.idl.types import float64, int32, sequence, uint32
+from cyclonedds.idl.types import float64, int32, sequence, uint32, uint64
 
 
 @dataclass
@@ -90,8 +90,40 @@ class JointState(IdlStruct, typename="sensor_msgs::msg::dds_::JointState_"):
     effort: sequence[float64] = field(default_factory=list)
 
 
+@dataclass
+class Step(IdlStruct, typename="fourarm_msgs::msg::dds_::Step_"):
+    """Ours: one control step's clock and energy port, where no ROS type fits. The devices
+    send it after a tick's state, the controller after its commands (the last message of each
+    side's tick). ``t_s`` is the exact trial time (the header stamp is it rounded to ns, which
+    would break a bit-for-bit replay); ``sample_t_s`` when each source was sampled (arm L, R,
+    platform L, R; s); ``energy_j`` the energy packets for the other side's tanks (L, R; J);
+    ``mode`` the controller's mode of Figure 4 (the mode display; the devices send 0);
+    ``done``: the sender ends the trial after this step (the participant is done)."""
+
+    header: Header = field(default_factory=Header)
+    tick: uint64 = 0
+    t_s: float64 = 0.0
+    sample_t_s: sequence[float64] = field(default_factory=list)
+    energy_j: sequence[float64] = field(default_factory=list)
+    mode: int32 = 0
+    done: bool = False
+
+
+@dataclass
+class LogRow(IdlStruct, typename="fourarm_msgs::msg::dds_::LogRow_"):
+    """Ours: what only the stand-in knows of one log row (the object, the scale, the
+    operator's hands and feet, the platforms as they are): ``values`` are the columns
+    ``fourarm.sim.log_schema.DEVICE_COLUMNS``, in that order, of tick ``tick``. A lab's
+    motion capture and scale nodes would publish the same."""
+
+    header: Header = field(default_factory=Header)
+    tick: uint64 = 0
+    values: sequence[float64] = field(default_factory=list)
+    done: bool = False
+
+
 MESSAGE_TYPES = (Time, Header, Vector3, Point, Quaternion, Pose, PoseStamped, Twist,
-                 TwistStamped, Wrench, WrenchStamped, JointState)
+                 TwistStamped, Wrench, WrenchStamped, JointState, Step, LogRow)
 
 
 def stamp(t_s: float) -> Time:
@@ -134,6 +166,13 @@ MSGDEFS = {
          "orientation\n"),
         ("geometry_msgs/Point", _VECTOR3),
         ("geometry_msgs/Quaternion", "float64 x\nfloat64 y\nfloat64 z\nfloat64 w\n")),
+    "fourarm_msgs/msg/Step": _defs(
+        "std_msgs/Header header\nuint64 tick\nfloat64 t_s\nfloat64[] sample_t_s\n"
+        "float64[] energy_j\nint32 mode\nbool done\n",
+        ("std_msgs/Header", _HEADER), ("builtin_interfaces/Time", _TIME)),
+    "fourarm_msgs/msg/LogRow": _defs(
+        "std_msgs/Header header\nuint64 tick\nfloat64[] values\nbool done\n",
+        ("std_msgs/Header", _HEADER), ("builtin_interfaces/Time", _TIME)),
     "geometry_msgs/msg/TwistStamped": _defs(
         "std_msgs/Header header\ngeometry_msgs/Twist twist\n",
         ("std_msgs/Header", _HEADER), ("builtin_interfaces/Time", _TIME),

@@ -124,6 +124,14 @@ TAU_M = _per_side("tau_m_{s}_1")
 FOOT = _per_side("foot_{s}_1")
 
 
+# the columns only the devices know (the object, the scale, the operator's hands and feet, the
+# platforms as they are): over the bridge the stand-in sends them (``fourarm_msgs/LogRow``),
+# the controller writes the rest (``fourarm.sim.loop.write_control_columns``)
+DEVICE_PREFIXES = ("object_", "scale_kg", "screws_done", "hand_", "xi_", "xid_", "tau_m_",
+                   "foot_", "tank_platform_", "power_platform_", "scale_platform_")
+DEVICE_COLUMNS: tuple[int, ...] = tuple(
+    i for i, n in enumerate(COLUMN_NAMES) if n.startswith(DEVICE_PREFIXES))
+
 def column(name: str) -> Column:
     """The column called ``name`` (logged or derived); KeyError names it."""
     for c in COLUMNS + DERIVED:

@@ -49,7 +49,7 @@ from fourarm.sim.ik import solve_palm_pose
 from fourarm.sim.network import NetState, net_state
 from fourarm.sim.twin import DigitalTwin
 from fourarm.strategies import SharedControl, StrategyState, Telemetry, passivity
-from fourarm.strategies.safety import INVALID_RUN, REASONS, reason_name
+from fourarm.strategies.safety import REASONS, fault_text
 from fourarm.strategies.shared_control import telemetry
 from fourarm.strategies.state import (
     COORDINATED,
@@ -131,14 +131,12 @@ def write_percept(ls: LoopState) -> None:
 
 
 @jit
-def control_half(ls: LoopState, rng: np.random.Generator) -> None:
-    """Ports read (each sample stamped with the trial time it was taken) -> the platform
-    messages over the network (:mod:`fourarm.sim.network`; none by default) -> strategy tick
-    (or hold, or safe stop) -> the platform commands back over the network and the platforms'
-    tanks (:func:`fourarm.strategies.passivity.platform_side`) -> joint and platform torques
-    written; then the percept. The F/T noise of the tick is ``ls.ft_noise``."""
-    tw, x, out, joints, net = ls.twin, ls.x[0], ls.out[0], ls.joints_rad, ls.net
-    k = ls.k[0]
+def sense_half(ls: LoopState, rng: np.random.Generator) -> None:
+    """The devices' half before the strategy: ports read (each sample stamped with the trial
+    time it was taken), then the platform messages over the network
+    (:mod:`fourarm.sim.network`; none by default) into ``ls.x``, with the energy the
+    platforms' tanks sent. The F/T noise of the tick is ``ls.ft_noise``."""
+    tw, x, joints, net = ls.twin, ls.x[0], ls.joints_rad, ls.net
     x.t_s = devices.trial_time_s(tw)
     for i in range(2):
         devices.read_arm(tw, i, ls.ft_noise[i], x, joints)
@@ -154,7 +152,16 @@ def control_half(ls: LoopState, rng: np.random.Generator) -> None:
     else:
         x.energy_in_j[0] = net.energy_up[0]  # sent by the platforms' tanks last tick
         x.energy_in_j[1] = net.energy_up[1]
-    tick(k, ls.s[0], x, ls.control_dt_s, out)
+
+
+@jit
+def act_half(ls: LoopState, rng: np.random.Generator) -> None:
+    """The devices' half after the strategy, from the command in ``ls.out`` (wrench,
+    platform torques, the robots' energy packets): the platform commands over the network,
+    the platforms' tanks (:func:`fourarm.strategies.passivity.platform_side`), joint and
+    platform torques written; then the percept."""
+    tw, out, joints, net = ls.twin, ls.out[0], ls.joints_rad, ls.net
+    k = ls.k[0]
     tau_m = out.platform_torque_command
     if net.enabled:
         network.send_down(net, tau_m, out.energy_out_j, rng)
@@ -177,41 +184,33 @@ def control_half(ls: LoopState, rng: np.random.Generator) -> None:
 
 
 @jit
-def write_log_row(ls: LoopState) -> None:
-    """One row of the trial log at the indices of :mod:`fourarm.sim.log_schema`."""
-    n = ls.log_n[0]
-    log = ls.log
-    if n >= log.shape[0]:
-        return
-    row = log[n]
-    tw, x, out = ls.twin, ls.x[0], ls.out[0]
-    # the fields used, read once
+def control_half(ls: LoopState, rng: np.random.Generator) -> None:
+    """:func:`sense_half` -> strategy tick (or hold, or safe stop) -> :func:`act_half`. Over
+    the bridge (:mod:`fourarm.bridge`) the stand-in runs the two halves and the controller
+    the tick, with the messages between them."""
+    sense_half(ls, rng)
+    tick(ls.k[0], ls.s[0], ls.x[0], ls.control_dt_s, ls.out[0])
+    act_half(ls, rng)
+
+
+@jit
+def write_control_columns(row: np.ndarray, x, out, s) -> None:
+    """The columns of one log row that the controller knows (``fourarm.sim.log_schema``,
+    all but ``DEVICE_COLUMNS``): the tick's readings ``x`` (Sensed), command and telemetry
+    ``out`` (TickOutput) and the strategy state ``s`` after it (mode, robot tanks)."""
     pos, vel, quat = x.palm_position_m, x.palm_velocity_m_s, x.palm_quat_wxyz
     f_meas, f_des = out.force_normal_meas_n, out.force_normal_des_n
     attractor, v_des = out.attractor_m, out.palm_velocity_desired_m_s
-    net = ls.net
-    tau_d, tau_m, xi, xi_dot = out.platform_torque_reflected, net.got_tau, net.xi, net.xi_dot
+    tau_d = out.platform_torque_reflected
     angvel, f_c, t_c = x.palm_angvel_rad_s, out.force_control_n, out.torque_control_nm
-    foot, joints, hand = ls.foot, ls.joints_rad, ls.hand
-    tanks = ls.s[0].tank_j
-    dv = tw.dev[0]
-    obj = dv.object_body
-    mode = ls.s[0].mode
-    row[L.T_S] = devices.trial_time_s(tw)
+    joints = x.joint_position_rad
+    tanks = s.tank_j
+    mode = s.mode
+    row[L.T_S] = x.t_s
     row[L.GRASPED] = 1.0 if out.grasped else 0.0
     row[L.COORDINATED_FLAG] = 1.0 if (mode == COORDINATED or mode == RELEASED) else 0.0
     row[L.INPUT_VALID] = 1.0 if out.input_valid else 0.0
     row[L.HOLD_REASON] = out.hold_reason
-    if obj >= 0:
-        xpos, xquat = tw.xpos, tw.xquat
-        for r in range(3):
-            row[L.OBJECT_POSITION + r] = xpos[obj, r]
-        for r in range(4):
-            row[L.OBJECT_QUAT + r] = xquat[obj, r]
-    row[L.SCALE_KG] = dv.scale_display_kg
-    row[L.SCREWS_DONE] = ls.screws_done[0]
-    for r in range(6):
-        row[L.HAND_WRENCH + r] = hand[r]
     for i in range(2):
         row[L.FORCE_MEAS[i]] = f_meas[i]
         row[L.FORCE_DES[i]] = f_des[i]
@@ -230,21 +229,65 @@ def write_log_row(ls: LoopState) -> None:
         for r in range(7):
             row[L.JOINTS[i] + r] = joints[i, r]
         for r in range(5):
-            row[L.XI[i] + r] = xi[i, r]
-            row[L.XI_DOT[i] + r] = xi_dot[i, r]
             row[L.TAU_D[i] + r] = tau_d[i, r]
-            row[L.TAU_M[i] + r] = tau_m[i, r]
-            row[L.FOOT[i] + r] = foot[i, r]
         row[L.TANK_ROBOT[i]] = tanks[i]
         row[L.POWER_ROBOT[i]] = out.port_power_w[i]
         row[L.SCALE_ROBOT[i]] = out.tank_scale[i]
+
+
+@jit
+def write_device_columns(row: np.ndarray, ls: LoopState) -> None:
+    """The columns of one log row that only the devices know (``DEVICE_COLUMNS``): the
+    object and the scale, the operator's hands and feet, the platforms as they are (their
+    state, the torque their motors apply, their tanks)."""
+    tw, net, foot, hand = ls.twin, ls.net, ls.foot, ls.hand
+    dv = tw.dev[0]
+    obj = dv.object_body
+    if obj >= 0:
+        xpos, xquat = tw.xpos, tw.xquat
+        for r in range(3):
+            row[L.OBJECT_POSITION + r] = xpos[obj, r]
+        for r in range(4):
+            row[L.OBJECT_QUAT + r] = xquat[obj, r]
+    row[L.SCALE_KG] = dv.scale_display_kg
+    row[L.SCREWS_DONE] = ls.screws_done[0]
+    for r in range(6):
+        row[L.HAND_WRENCH + r] = hand[r]
+    xi, xi_dot, tau_m = net.xi, net.xi_dot, net.got_tau
+    for i in range(2):
+        for r in range(5):
+            row[L.XI[i] + r] = xi[i, r]
+            row[L.XI_DOT[i] + r] = xi_dot[i, r]
+            row[L.TAU_M[i] + r] = tau_m[i, r]
+            row[L.FOOT[i] + r] = foot[i, r]
         row[L.TANK_PLATFORM[i]] = net.tank_j[i]
         row[L.POWER_PLATFORM[i]] = net.port_power_w[i]
         row[L.SCALE_PLATFORM[i]] = net.tank_scale[i]
-    ls.log_mode[n] = mode
+
+
+@jit
+def write_log_row(ls: LoopState) -> None:
+    """One row of the trial log at the indices of :mod:`fourarm.sim.log_schema` (the
+    controller's columns and the devices'), and the physics inputs where they are recorded."""
+    n = ls.log_n[0]
+    log = ls.log
+    if n >= log.shape[0]:
+        return
+    row = log[n]
+    write_control_columns(row, ls.x[0], ls.out[0], ls.s[0])
+    write_device_columns(row, ls)
+    ls.log_mode[n] = ls.s[0].mode
     ls.log_n[0] = n + 1
+    record_inputs_row(ls, n)
+
+
+@jit
+def record_inputs_row(ls: LoopState, n: int) -> None:
+    """Tick ``n``'s ctrl and object wrench, where the physics inputs are recorded."""
     inputs = ls.inputs
     if n < inputs.shape[0]:
+        tw = ls.twin
+        obj = tw.dev[0].object_body
         ctrl = tw.ctrl
         nu = ctrl.shape[0]
         for r in range(nu):
@@ -334,13 +377,14 @@ class ClosedLoop:
     ``driver(loop, max_ticks) -> ticks`` advances the loop; the default calls the operator's
     ``act`` once per tick. A trial sets a compiled one for the virtual participant
     (``fourarm.trial.drive``). ``variant``: a registered strategy name
-    (:mod:`fourarm.strategies.registry`), default ``params.strategy``.
+    (:mod:`fourarm.strategies.registry`), default ``params.strategy``. ``start``: run the
+    first tick's control half now (the bridge's stand-in runs only its device halves).
     """
 
     def __init__(self, params: Params, operator: Operator, seed: int = 0,
                  max_time_s: float = 300.0, *, with_object: bool = True,
                  extra_bodies: str = "", initial_palms: np.ndarray | None = None,
-                 driver=None, variant: str | None = None):
+                 driver=None, variant: str | None = None, start: bool = True):
         self.params = params
         self.operator = operator
         self.seed = seed
@@ -378,7 +422,8 @@ class ClosedLoop:
             xi0 = np.array([tw.data.qpos[pf.qadr] for pf in tw.platforms])
             xid0 = np.array([tw.data.qvel[pf.dadr] for pf in tw.platforms])
             network.prefill(net, xi0, xid0, self.dt)
-        begin(self.state, tw.rng)
+        if start:
+            begin(self.state, tw.rng)
 
     # ------------------------------------------------------------------ views
 
@@ -404,13 +449,7 @@ class ClosedLoop:
     def fault_reason(self) -> str:
         """Why the robots stopped ('' while they have not), with the last sample's reason for
         a run of unusable samples."""
-        s = self.state.s[0]
-        code, detail = int(s.fault_reason), int(s.fault_detail)
-        if code == 0:
-            return ""
-        if code == INVALID_RUN:
-            return f"{reason_name(code)} ({reason_name(detail)})"
-        return reason_name(code)
+        return fault_text(self.state.s[0])
 
     @property
     def last_tau_m(self) -> np.ndarray:

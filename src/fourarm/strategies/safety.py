@@ -66,6 +66,17 @@ def reason_name(code: int) -> str:
     return REASONS[code] if 0 <= code < len(REASONS) else f"unknown reason {code}"
 
 
+
+def fault_text(s) -> str:
+    """Why the strategy state ``s`` is in a safe stop ('' while it is not), with the last
+    sample's reason for a run of unusable samples."""
+    code, detail = int(s.fault_reason), int(s.fault_detail)
+    if code == 0:
+        return ""
+    if code == INVALID_RUN:
+        return f"{reason_name(code)} ({reason_name(detail)})"
+    return reason_name(code)
+
 @jit
 def _norm3(v: np.ndarray) -> float:
     return math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])

@@ -49,9 +49,10 @@ def tick_records(k: np.ndarray, s: np.ndarray, x: np.ndarray, dt_s: float,
 
 
 @jit
-def hold_records(k: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
+def hold_records(k: np.ndarray, x: np.ndarray, out: np.ndarray,
+                 free_platforms: bool = False) -> None:
     """:func:`fourarm.strategies.arm.hold` on one-element record arrays."""
-    arm.hold(k[0], x[0], out[0], False)
+    arm.hold(k[0], x[0], out[0], free_platforms)
 
 
 @jit

@@ -21,23 +21,31 @@ from fourarm.sim.loop import ClosedLoop, LoopState, next_tick
 
 
 @jit
+def participant_act(ls: LoopState, vp: ParticipantModel, rng: np.random.Generator,
+                    leg_rng: np.random.Generator) -> bool:
+    """The participant's tick between the loop's two halves: its feet (``ls.foot``) and
+    hands (``ls.hand``, ``ls.screws_done``) from the percept. Returns whether it is done."""
+    st = vp.plan.m[0]  # the participant's memory record
+    participant_tick(vp, ls.percept, rng, leg_rng, ls.foot)
+    hands, hand = st.hand, ls.hand
+    for r in range(6):
+        hand[r] = hands[r]
+    ls.screws_done[0] = st.screws_done
+    return st.done
+
+
+@jit
 def run_participant(ls: LoopState, vp: ParticipantModel, limit: int,
                     twin_rng: np.random.Generator, rng: np.random.Generator,
                     leg_rng: np.random.Generator) -> int:
     """Up to ``limit`` ticks of the loop ``ls`` driven by the participant ``vp``; stops one
     tick after the participant is done. Returns the number of ticks run."""
-    percept, foot, hand, screws = ls.percept, ls.foot, ls.hand, ls.screws_done
-    st = vp.plan.m[0]  # the participant's memory record
-    hands = st.hand
     ran = 0
     while ran < limit:
-        participant_tick(vp, percept, rng, leg_rng, foot)
-        for r in range(6):
-            hand[r] = hands[r]
-        screws[0] = st.screws_done
+        done = participant_act(ls, vp, rng, leg_rng)
         next_tick(ls, twin_rng)
         ran += 1
-        if st.done:
+        if done:
             break
     return ran
 
