@@ -86,12 +86,232 @@ def test_a_trial_as_mcap_opens_with_every_topic_and_its_values(tmp_path):
             assert schema.encoding == "ros2msg"
     want = {f"/fourarm/{s}/{t}" for s in ("left", "right") for t in TOPICS}
     assert set(counts) == want and set(counts.values()) == {n}
-    t_ns, js = last["/fourarm/right/joint_states"]
+    t_ns, js = last["/fourarm/right/arm/joint_states"]
     assert t_ns == round(log["t_s"][-1] * 1e9)
     np.testing.assert_allclose(js.position, [log[f"q_right_{k}"][-1] for k in range(1, 8)])
-    _, ps = last["/fourarm/left/platform_state"]
+    _, ps = last["/fourarm/left/platform/joint_states"]
     np.testing.assert_allclose(ps.effort, [log[f"tau_m_left_{k}"][-1] for k in range(1, 6)])
-    _, w = last["/fourarm/left/wrench_command"]
+    _, w = last["/fourarm/left/arm/wrench_command"]
     np.testing.assert_allclose([w.wrench.force.x, w.wrench.force.y, w.wrench.force.z],
                                [log[f"fc_left_{a}"][-1] for a in "xyz"])
     assert json.loads((out / "manifest.json").read_text())["files"]["trial.mcap"]
+
+
+# ---------------------------------------------------------------------- the bridge end to end
+
+FOURARM = [sys.executable, "-m", "fourarm"]
+
+
+def _bridge_args(domain: int, mode: str, max_time_s: float, seed: int = 2, **extra) -> list:
+    args = ["--strategy", "U+F", "--seed", str(seed), "--max-time-s", str(max_time_s),
+            "--bridge", mode, "--domain-id", str(domain)]
+    for k, v in extra.items():
+        args += [f"--{k.replace('_', '-')}", str(v)]
+    return args
+
+
+def _start(command: str, args: list, **kw) -> subprocess.Popen:
+    return subprocess.Popen([*FOURARM, command, *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, **kw)
+
+
+def _wait_serving(serve: subprocess.Popen, timeout_s: float = 240.0) -> None:
+    """Until the stand-in says the controller matched (it then starts the trial)."""
+    deadline = time.time() + timeout_s
+    while time.time() < deadline:
+        line = serve.stderr.readline()
+        if "serving" in line:
+            return
+        if not line and serve.poll() is not None:
+            raise AssertionError(f"the stand-in ended: {serve.stderr.read()[-1500:]}")
+    raise AssertionError("the stand-in never started serving")
+
+
+def _parquet(path):
+    import pyarrow.parquet as pq
+
+    return pq.read_table(path)
+
+
+class _Hostile:
+    """A third participant on the bridge's domain that publishes malformed state and
+    commands: wrong lengths, oversized sequences, unknown joint names, NaN torques."""
+
+    def __init__(self, domain: int):
+        from cyclonedds.pub import DataWriter
+        from cyclonedds.topic import Topic
+
+        from fourarm.bridge import link
+        from fourarm.bridge.dds import participant, ros_topic
+
+        self.dp = participant(domain)
+        q = link.qos("lockstep")
+        self.w = {}
+        for name in ("/fourarm/left/arm/joint_states", "/fourarm/right/platform/effort_command",
+                     "/fourarm/left/platform/joint_states"):
+            t = Topic(self.dp, ros_topic(name), m.JointState, qos=q)
+            self.w[name] = DataWriter(self.dp, t, qos=q)
+        self.bad = [
+            ("/fourarm/left/arm/joint_states",
+             m.JointState(m.Header(m.stamp(0.0), "x"), [], [0.0] * 3, [0.0] * 3, [])),
+            ("/fourarm/left/arm/joint_states",
+             m.JointState(m.Header(m.stamp(0.0), "x"), [], [0.0] * 5000, [0.0] * 5000, [])),
+            ("/fourarm/left/platform/joint_states",
+             m.JointState(m.Header(m.stamp(0.0), "x"), ["a", "b", "c", "d", "e"], [0.0] * 5,
+                          [0.0] * 5, [])),
+            ("/fourarm/right/platform/effort_command",
+             m.JointState(m.Header(m.stamp(0.0), "x"), [], [], [], [float("nan")] * 5)),
+        ]
+
+    def send(self) -> None:
+        for name, msg in self.bad:
+            self.w[name].write(msg)
+
+
+def test_a_lockstep_trial_over_the_bridge_is_the_in_process_trial_bit_for_bit(tmp_path):
+    """Two processes on loopback, every sample through DDS as CDR: the same trial.parquet as
+    ``fourarm run`` with the same seed, although a third participant keeps sending malformed
+    messages on the bridge's topics (each dropped and counted, none trusted)."""
+    ref, out = tmp_path / "ref", tmp_path / "bridge"
+    r = subprocess.run([*FOURARM, "run", "--strategy", "U+F", "--seed", "2", "--max-time-s",
+                        "2", "--out", str(ref), "--quiet"], capture_output=True, text=True,
+                       timeout=600)
+    assert r.returncode == 0, r.stderr[-1500:]
+    domain = 161
+    hostile = _Hostile(domain)
+    run = _start("run", _bridge_args(domain, "lockstep", 2) + ["--out", str(out), "--quiet"])
+    deadline = time.time() + 600
+    while run.poll() is None and time.time() < deadline:
+        hostile.send()
+        time.sleep(0.05)
+    stdout, stderr = run.communicate(timeout=60)
+    assert run.returncode == 0, stderr[-2000:]
+    a, b = _parquet(ref / "trial.parquet"), _parquet(out / "trial.parquet")
+    assert a.num_rows == b.num_rows == 400
+    assert a.schema.names == b.schema.names
+    assert [c for c in a.schema.names if not a[c].equals(b[c])] == []
+    ma = json.loads((ref / "metrics.json").read_text())
+    mb = json.loads((out / "metrics.json").read_text())
+    for key in ("subtasks_completed", "falls", "success", "holds", "workload_proxies",
+                "control_energy_j", "participant"):
+        assert ma[key] == mb[key], key
+    dropped = {**mb["bridge"]["dropped"], **mb["bridge"]["devices"]["dropped"]}
+    assert dropped.get("/fourarm/left/arm/joint_states", 0) >= 2
+    assert dropped.get("/fourarm/left/platform/joint_states", 0) >= 1
+    assert dropped.get("/fourarm/right/platform/effort_command", 0) >= 1
+    from fourarm.trial.folder import verify_trial
+
+    assert verify_trial(out) == ""
+
+
+def test_a_realtime_trial_holds_200_hz_and_reports_its_timing(tmp_path):
+    out = tmp_path / "rt"
+    r = subprocess.run([*FOURARM, "run", *_bridge_args(162, "realtime", 2), "--out", str(out)],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert "tick period p50" in r.stdout
+    m_ = json.loads((out / "metrics.json").read_text())
+    b = m_["bridge"]
+    assert b["mode"] == "realtime" and b["rate_hz"] == 200
+    assert 4.0 < b["period"]["period_p50_ms"] < 6.0  # the devices' clock sets the pace
+    assert b["devices"]["period"]["ticks"] >= 390
+    rt = b["devices"]["round_trip_ms"]
+    assert 0 < rt["p50"] <= rt["p99"] <= rt["max"]
+    log = _parquet(out / "trial.parquet").to_pydict()
+    assert 390 <= len(log["t_s"]) <= 401
+    assert np.isfinite(log["object_x"]).mean() > 0.95  # the devices' columns arrived
+
+
+def test_the_watchdog_logs_a_paused_stand_in_and_holds_for_a_paused_controller(tmp_path):
+    """SIGSTOP the stand-in: the controller logs the silence and its end, the trial goes on.
+    SIGSTOP the controller: the devices hold the arms with damping and free the platforms
+    until commands come back."""
+    import signal
+
+    domain, out, report = 163, tmp_path / "wd", tmp_path / "devices.json"
+    serve = _start("serve", _bridge_args(domain, "realtime", 7) + ["--report", str(report)])
+    control = _start("control", _bridge_args(domain, "realtime", 7) + ["--out", str(out)])
+    try:
+        _wait_serving(serve)
+        time.sleep(1.0)
+        serve.send_signal(signal.SIGSTOP)
+        time.sleep(0.6)
+        serve.send_signal(signal.SIGCONT)
+        time.sleep(1.0)
+        control.send_signal(signal.SIGSTOP)
+        time.sleep(0.6)
+        control.send_signal(signal.SIGCONT)
+        _, c_err = control.communicate(timeout=120)
+        serve.communicate(timeout=60)
+    finally:
+        for p in (serve, control):
+            if p.poll() is None:
+                p.kill()
+    assert control.returncode == 0, c_err[-2000:]
+    m_ = json.loads((out / "metrics.json").read_text())
+    events = [e["event"] for e in m_["bridge"]["events"]]
+    assert events[:2] == ["device state lost", "device state back"], events
+    lost = m_["bridge"]["events"][0]
+    assert lost["silent_s"] >= 0.05  # tripped after 10 periods, not before
+    dev = json.loads(report.read_text())
+    dev_events = [e["event"] for e in dev["events"]]
+    assert "commands lost" in dev_events and "commands back" in dev_events, dev_events
+    assert dev["held_ticks"] >= 50  # ~0.6 s at 200 Hz, minus the 10 periods' grace
+
+
+def test_killing_the_stand_in_ends_the_controller_with_a_clear_message(tmp_path):
+    domain, out = 164, tmp_path / "kill"
+    serve = _start("serve", _bridge_args(domain, "realtime", 30))
+    control = _start("control", _bridge_args(domain, "realtime", 30, give_up_s=1.5)
+                     + ["--out", str(out)])
+    try:
+        _wait_serving(serve)
+        time.sleep(1.0)
+        serve.kill()
+        t_kill = time.time()
+        _, err = control.communicate(timeout=60)
+        ended_after_s = time.time() - t_kill
+    finally:
+        for p in (serve, control):
+            if p.poll() is None:
+                p.kill()
+    assert control.returncode == 4
+    assert "no state from the devices for 1.5 s" in err
+    assert ended_after_s < 10
+    m_ = json.loads((out / "metrics.json").read_text())
+    assert "written up to there" in m_["ended"]
+    assert m_["bridge"]["events"][0]["event"] == "device state lost"
+
+
+def test_nothing_is_selected_beyond_loopback_by_default(tmp_path):
+    """The configuration Cyclone DDS has in force (its own trace): the loopback interface
+    only, its own address 127.0.0.1; and every socket the participant bound to an address is
+    bound to 127.0.0.1. (Cyclone binds its receive sockets to INADDR_ANY whatever the
+    configuration; docs/interfaces.md says so and how to firewall them.)"""
+    import os
+
+    from fourarm.bridge.dds import participant
+
+    trace = tmp_path / "cyclone.log"
+    dp = participant(165, trace_file=str(trace))
+    time.sleep(0.2)
+    text = trace.read_text()
+    selected = [ln for ln in text.splitlines() if "selected interfaces:" in ln]
+    assert selected and all(" lo " in ln + " " for ln in selected), selected
+    assert "ownip: udp/127.0.0.1" in text
+    inodes = set()
+    for fd in os.listdir("/proc/self/fd"):
+        try:
+            target = os.readlink(f"/proc/self/fd/{fd}")
+        except OSError:
+            continue
+        if target.startswith("socket:["):
+            inodes.add(target[8:-1])
+    bound = []
+    for line in open("/proc/net/udp").read().splitlines()[1:]:
+        parts = line.split()
+        if parts[9] in inodes:
+            bound.append(parts[1].split(":")[0])
+    assert bound and all(a in ("0100007F", "00000000") for a in bound), bound
+    assert "0100007F" in bound  # what it sends from
+    del dp

@@ -128,6 +128,10 @@ def cmd_control(args) -> int:
         mcap=args.mcap, mode=args.bridge, max_time_s=args.max_time_s,
         domain_id=args.domain_id or 0, interface=args.interface,
         watchdog_periods=args.watchdog_periods, give_up_s=args.give_up_s)
+    if args.quiet:  # run --bridge reports the trial; a lost link is said here too
+        if message:
+            print(f"fourarm control: {message}", file=sys.stderr)
+        return rc if rc else (EXIT_FAULTED if m.get("faulted") else 0)
     return _bridge_outcome(strategy.name, m, out, rc, message)
 
 

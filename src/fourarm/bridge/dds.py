@@ -4,26 +4,30 @@ pickles)."""
 
 from __future__ import annotations
 
-from xml.sax.saxutils import quoteattr
+from xml.sax.saxutils import escape, quoteattr
 
 from fourarm.errors import ConfigError
 
 
-def domain_config(interface: str = "lo") -> str:
-    """Cyclone DDS configuration limited to ``interface``."""
+def domain_config(interface: str = "lo", trace_file: str | None = None) -> str:
+    """Cyclone DDS configuration limited to ``interface`` (the only interface it selects,
+    sends from and joins multicast groups on). ``trace_file``: Cyclone's own log of the
+    configuration in force (its selected interfaces and own address)."""
     if not interface or any(c.isspace() for c in interface):
         raise ConfigError(f"--interface {interface!r}: expected a network interface name")
+    trace = ("" if trace_file is None else "<Tracing><Category>config</Category><OutputFile>"
+             f"{escape(str(trace_file))}</OutputFile></Tracing>")
     return ("<CycloneDDS><Domain><General><Interfaces><NetworkInterface "
-            f"name={quoteattr(interface)}/></Interfaces></General></Domain></CycloneDDS>")
+            f"name={quoteattr(interface)}/></Interfaces></General>{trace}</Domain></CycloneDDS>")
 
 
-def participant(domain_id: int = 0, interface: str = "lo"):
+def participant(domain_id: int = 0, interface: str = "lo", trace_file: str | None = None):
     """A DomainParticipant on ``domain_id`` (0-232) limited to ``interface``."""
     from cyclonedds.domain import Domain, DomainParticipant
 
     if not 0 <= int(domain_id) <= 232:
         raise ConfigError(f"--domain-id {domain_id}: expected 0-232 (DDS domain ids)")
-    domain = Domain(int(domain_id), domain_config(interface))
+    domain = Domain(int(domain_id), domain_config(interface, trace_file))
     dp = DomainParticipant(int(domain_id))
     dp._fourarm_domain = domain  # keep the configured domain alive with its participant
     return dp

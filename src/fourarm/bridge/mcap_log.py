@@ -4,13 +4,17 @@ it, one message per control tick and topic, stamped with the trial time.
 
 Topics (``<side>`` = left, right; frame ``world`` = the right robot's base frame):
 
-- ``/fourarm/<side>/palm_pose``: geometry_msgs/msg/PoseStamped from ``x_*`` and ``zo_*``
-  (orientation: the shortest rotation from +z to the palm normal);
-- ``/fourarm/<side>/palm_twist``: geometry_msgs/msg/TwistStamped from ``v_*``, ``w_*``;
-- ``/fourarm/<side>/wrench_command``: geometry_msgs/msg/WrenchStamped from ``fc_*``, ``tc_*``;
-- ``/fourarm/<side>/joint_states``: sensor_msgs/msg/JointState from ``q_*``;
-- ``/fourarm/<side>/platform_state``: sensor_msgs/msg/JointState from ``xi_*``, ``xid_*``
-  and ``tau_m_*`` (effort).
+- ``/fourarm/<side>/arm/palm_pose``: geometry_msgs/msg/PoseStamped from ``x_*`` and
+  ``zo_*`` (orientation: the shortest rotation from +z to the palm normal);
+- ``/fourarm/<side>/arm/palm_twist``: geometry_msgs/msg/TwistStamped from ``v_*``, ``w_*``;
+- ``/fourarm/<side>/arm/wrench_command``: geometry_msgs/msg/WrenchStamped from ``fc_*``,
+  ``tc_*``;
+- ``/fourarm/<side>/arm/joint_states``: sensor_msgs/msg/JointState from ``q_*``;
+- ``/fourarm/<side>/platform/joint_states``: sensor_msgs/msg/JointState from ``xi_*``,
+  ``xid_*`` and ``tau_m_*`` (effort).
+
+The names are those of the live bridge (:mod:`fourarm.bridge.link`), so a recording and a
+running set-up look the same in Foxglove.
 """
 
 from __future__ import annotations
@@ -19,11 +23,12 @@ from pathlib import Path
 
 import numpy as np
 
+from fourarm.bridge.codec import arm_joint_names, platform_joint_names
 from fourarm.bridge.messages import MSGDEFS, stamp
 from fourarm.sim.log_schema import SIDES
 
-PLATFORM_JOINTS = ("x", "y", "pitch", "roll", "yaw")
-TOPICS = ("palm_pose", "palm_twist", "wrench_command", "joint_states", "platform_state")
+TOPICS = ("arm/palm_pose", "arm/palm_twist", "arm/wrench_command", "arm/joint_states",
+          "platform/joint_states")
 
 
 def _header(t_s: float, frame: str) -> dict:
@@ -72,8 +77,8 @@ def write_mcap(log: dict, path: Path) -> int:
             xi = np.array([col(f"xi_{side}_{k}") for k in range(1, 6)]).T
             xid = np.array([col(f"xid_{side}_{k}") for k in range(1, 6)]).T
             tau = np.array([col(f"tau_m_{side}_{k}") for k in range(1, 6)]).T
-            arm_joints = [f"j{k}_{side}" for k in range(1, 8)]
-            plat_joints = [f"platform_{side}_{j}" for j in PLATFORM_JOINTS]
+            arm_joints = arm_joint_names(side)
+            plat_joints = platform_joint_names(side)
             base = f"/fourarm/{side}/"
             for k in range(n):
                 ns = int(round(t[k] * 1e9))
@@ -83,17 +88,17 @@ def write_mcap(log: dict, path: Path) -> int:
                     return {"x": float(a[kk, 0]), "y": float(a[kk, 1]), "z": float(a[kk, 2])}
 
                 msgs = (
-                    ("palm_pose", "geometry_msgs/msg/PoseStamped",
+                    ("arm/palm_pose", "geometry_msgs/msg/PoseStamped",
                      {"header": hw, "pose": {"position": vec(x),
                                              "orientation": _quat_from_normal(zo[k])}}),
-                    ("palm_twist", "geometry_msgs/msg/TwistStamped",
+                    ("arm/palm_twist", "geometry_msgs/msg/TwistStamped",
                      {"header": hw, "twist": {"linear": vec(v), "angular": vec(om)}}),
-                    ("wrench_command", "geometry_msgs/msg/WrenchStamped",
+                    ("arm/wrench_command", "geometry_msgs/msg/WrenchStamped",
                      {"header": hw, "wrench": {"force": vec(fc), "torque": vec(tc)}}),
-                    ("joint_states", "sensor_msgs/msg/JointState",
+                    ("arm/joint_states", "sensor_msgs/msg/JointState",
                      {"header": _header(float(t[k]), f"lwr_{side}"), "name": arm_joints,
                       "position": q[k].tolist(), "velocity": [], "effort": []}),
-                    ("platform_state", "sensor_msgs/msg/JointState",
+                    ("platform/joint_states", "sensor_msgs/msg/JointState",
                      {"header": _header(float(t[k]), f"platform_{side}"),
                       "name": plat_joints, "position": xi[k].tolist(),
                       "velocity": xid[k].tolist(), "effort": tau[k].tolist()}),

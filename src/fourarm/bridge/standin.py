@@ -16,6 +16,7 @@ arms hold with damping and the platforms are freed, until commands come back.
 from __future__ import annotations
 
 import json
+import sys
 import time
 from pathlib import Path
 
@@ -102,6 +103,7 @@ class StandIn:
         self.ticks = 0
         self.round_trips_s: list[float] = []
         self.late = 0
+        self.held = 0  # ticks the watchdog held the arms and freed the platforms
         self.message = ""
 
     def _warm(self) -> None:
@@ -166,6 +168,7 @@ class StandIn:
         """Serve until the controller ends the trial (0) or goes silent for ``give_up_s``
         (4, with :attr:`message`)."""
         self.link.wait_matched(START_TIMEOUT_S, "controller")
+        print("fourarm serve: the controller is here; serving", file=sys.stderr, flush=True)
         loop = self.loop
         loop.compiled(devices_sense, loop.state, loop.twin.rng)
         self.watchdog.fed(0.0)
@@ -232,6 +235,7 @@ class StandIn:
                                         f"{self.watchdog.give_up_s:.1f} s: it is gone")
                         return 4
                     self._hold()  # else: the last command again (zero-order hold)
+                    self.held += 1
             done = self._step(done)
 
     def report(self) -> dict:
@@ -239,7 +243,7 @@ class StandIn:
         the devices' timing, the watchdog's events, the messages dropped."""
         rt = np.asarray(self.round_trips_s) * 1e3
         out = {"participant": getattr(self.op, "name", "operator"), "ticks": self.ticks,
-               "late_commands": self.late, "events": self.watchdog.events,
+               "late_commands": self.late, "held_ticks": self.held, "events": self.watchdog.events,
                "dropped": dict(self.link.dropped),
                "round_trip_ms": {"p50": float(np.percentile(rt, 50)),
                                  "p99": float(np.percentile(rt, 99)),
@@ -264,7 +268,5 @@ def serve(p: Params, report: Path | None = None, **kw) -> int:
             tmp.replace(report)
         s.link.close()
     if s.message:
-        import sys
-
         print(f"fourarm serve: {s.message}", file=sys.stderr)
     return rc
