@@ -102,8 +102,9 @@ def test_a_trial_as_mcap_opens_with_every_topic_and_its_values(tmp_path):
 FOURARM = [sys.executable, "-m", "fourarm"]
 
 
-def _bridge_args(domain: int, mode: str, max_time_s: float, seed: int = 2, **extra) -> list:
-    args = ["--strategy", "U+F", "--seed", str(seed), "--max-time-s", str(max_time_s),
+def _bridge_args(domain: int, mode: str, max_time_s: float, seed: int = 2,
+                 strategy: str = "U+F", **extra) -> list:
+    args = ["--strategy", strategy, "--seed", str(seed), "--max-time-s", str(max_time_s),
             "--bridge", mode, "--domain-id", str(domain)]
     for k, v in extra.items():
         args += [f"--{k.replace('_', '-')}", str(v)]
@@ -170,16 +171,21 @@ class _Hostile:
 
 def test_a_lockstep_trial_over_the_bridge_is_the_in_process_trial_bit_for_bit(tmp_path):
     """Two processes on loopback, every sample through DDS as CDR: the same trial.parquet as
-    ``fourarm run`` with the same seed, although a third participant keeps sending malformed
-    messages on the bridge's topics (each dropped and counted, none trusted)."""
-    ref, out = tmp_path / "ref", tmp_path / "bridge"
-    r = subprocess.run([*FOURARM, "run", "--strategy", "U+F", "--seed", "2", "--max-time-s",
-                        "2", "--out", str(ref), "--quiet"], capture_output=True, text=True,
-                       timeout=600)
+    ``fourarm run`` with the same seed (C+F through contact, grasp and coordination, with the
+    energy tanks and a 20 ms simulated link, so the energy packets cross the bridge too),
+    although a third participant keeps sending malformed messages on the bridge's topics
+    (each dropped and counted, none trusted)."""
+    ref, out, cfg = tmp_path / "ref", tmp_path / "bridge", tmp_path / "tanks.toml"
+    cfg.write_text("[passivity]\nenergy_tanks = true\n[delay]\nplatform_to_robot_s = 0.02\n"
+                   "robot_to_platform_s = 0.02\n")
+    common = ["--strategy", "C+F", "--seed", "2", "--max-time-s", "12", "--config", str(cfg)]
+    r = subprocess.run([*FOURARM, "run", *common, "--out", str(ref), "--quiet"],
+                       capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-1500:]
     domain = 161
     hostile = _Hostile(domain)
-    run = _start("run", _bridge_args(domain, "lockstep", 2) + ["--out", str(out), "--quiet"])
+    run = _start("run", [*common, "--bridge", "lockstep", "--domain-id", str(domain), "--out",
+                         str(out), "--quiet"])
     deadline = time.time() + 600
     while run.poll() is None and time.time() < deadline:
         hostile.send()
@@ -187,9 +193,12 @@ def test_a_lockstep_trial_over_the_bridge_is_the_in_process_trial_bit_for_bit(tm
     stdout, stderr = run.communicate(timeout=60)
     assert run.returncode == 0, stderr[-2000:]
     a, b = _parquet(ref / "trial.parquet"), _parquet(out / "trial.parquet")
-    assert a.num_rows == b.num_rows == 400
+    assert a.num_rows == b.num_rows == 2400
     assert a.schema.names == b.schema.names
     assert [c for c in a.schema.names if not a[c].equals(b[c])] == []
+    log = a.to_pydict()
+    assert sum(log["grasped"]) > 100 and "coordinated" in set(log["mode"])
+    assert max(log["tank_platform_left_j"]) != min(log["tank_platform_left_j"])
     ma = json.loads((ref / "metrics.json").read_text())
     mb = json.loads((out / "metrics.json").read_text())
     for key in ("subtasks_completed", "falls", "success", "holds", "workload_proxies",
