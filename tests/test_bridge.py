@@ -116,7 +116,7 @@ def _start(command: str, args: list, **kw) -> subprocess.Popen:
                             stderr=subprocess.PIPE, text=True, **kw)
 
 
-def _wait_serving(serve: subprocess.Popen, timeout_s: float = 240.0) -> None:
+def _wait_serving(serve: subprocess.Popen, timeout_s: float = 900.0) -> None:
     """Until the stand-in says the controller matched (it then starts the trial)."""
     deadline = time.time() + timeout_s
     while time.time() < deadline:
@@ -208,6 +208,10 @@ def test_a_lockstep_trial_over_the_bridge_is_the_in_process_trial_bit_for_bit(tm
     assert dropped.get("/fourarm/left/arm/joint_states", 0) >= 2
     assert dropped.get("/fourarm/left/platform/joint_states", 0) >= 1
     assert dropped.get("/fourarm/right/platform/effort_command", 0) >= 1
+    za, zb = np.load(ref / "replay.npz"), np.load(out / "replay.npz")  # the devices' record
+    assert za.files == zb.files
+    for k in za.files:
+        assert np.array_equal(za[k], zb[k]), k
     from fourarm.trial.folder import verify_trial
 
     assert verify_trial(out) == ""
@@ -228,7 +232,7 @@ def test_a_realtime_trial_holds_200_hz_and_reports_its_timing(tmp_path):
     assert 0 < rt["p50"] <= rt["p99"] <= rt["max"]
     log = _parquet(out / "trial.parquet").to_pydict()
     assert 390 <= len(log["t_s"]) <= 401
-    assert np.isfinite(log["object_x"]).mean() > 0.95  # the devices' columns arrived
+    assert np.isfinite(log["object_x"]).mean() > 0.99  # the devices' columns arrived
 
 
 def test_the_watchdog_logs_a_paused_stand_in_and_holds_for_a_paused_controller(tmp_path):
@@ -324,3 +328,41 @@ def test_nothing_is_selected_beyond_loopback_by_default(tmp_path):
     assert bound and all(a in ("0100007F", "00000000") for a in bound), bound
     assert "0100007F" in bound  # what it sends from
     del dp
+
+
+def test_the_documented_topics_are_the_bridge_s():
+    from pathlib import Path
+
+    from fourarm.bridge.link import markdown_table
+
+    doc = (Path(__file__).parents[1] / "docs" / "interfaces.md").read_text()
+    assert markdown_table() in doc, "docs/interfaces.md: regenerate the topic table"
+
+
+def test_the_controller_runs_on_header_stamps_alone_as_with_plain_ros_drivers(tmp_path):
+    """``--clock stamps``: no step messages used; the controller ticks on its own 200 Hz
+    clock and judges each sample's age from its header stamp."""
+    domain, out = 166, tmp_path / "stamps"
+    serve = _start("serve", _bridge_args(domain, "realtime", 3))
+    control = _start("control", _bridge_args(domain, "realtime", 3) + ["--clock", "stamps",
+                                                                         "--out", str(out)])
+    try:
+        _, err = control.communicate(timeout=600)
+        serve.communicate(timeout=60)
+    finally:
+        for p in (serve, control):
+            if p.poll() is None:
+                p.kill()
+    assert control.returncode == 0, err[-2000:]
+    log = _parquet(out / "trial.parquet").to_pydict()
+    assert len(log["t_s"]) == 600
+    assert np.mean(log["input_valid"]) > 0.95  # the samples' ages from their stamps: fresh
+    assert np.isnan(log["object_x"]).all()  # no device rows without the devices' clock
+    period = json.loads((out / "metrics.json").read_text())["bridge"]["period"]
+    assert 4.5 < period["period_p50_ms"] < 5.5
+
+
+def test_stamps_need_realtime():
+    r = subprocess.run([*FOURARM, "control", "--strategy", "U", "--clock", "stamps"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "--clock stamps needs --bridge realtime" in r.stderr

@@ -18,6 +18,8 @@ from __future__ import annotations
 import json
 import os
 import platform
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -271,9 +273,6 @@ def bench_study(n_participants: int, strategies: list[str], max_time_s: float) -
     trials phase (worker start-up included); the command's own start and the study's
     analysis and report are ``study_outside_trials_wall_s``;
     ``peak_rss_mb`` is the largest peak resident memory of a trial worker."""
-    import subprocess
-    import sys
-
     with tempfile.TemporaryDirectory() as d:
         out = Path(d) / "s"
         cmd = [sys.executable, "-m", "fourarm", "study", "--participants", str(n_participants),
@@ -296,8 +295,6 @@ def bench_study(n_participants: int, strategies: list[str], max_time_s: float) -
 
 def _stage(text: str, progress: bool) -> None:
     if progress:
-        import sys
-
         sys.stderr.write(f"bench: {text}\n")
         sys.stderr.flush()
 
@@ -362,7 +359,86 @@ def format_bench(r: dict) -> str:
     return "\n".join(lines)
 
 
-def main_bench(as_json: bool, quick: bool) -> int:
-    r = run_bench(quick)
-    print(json.dumps(r, indent=2) if as_json else format_bench(r))
+def _bridged_trial(out: Path, mode: str, seconds: float, rate_hz: int, domain: int) -> dict:
+    """One ``fourarm run --bridge`` (two processes on loopback) into ``out``: its metrics."""
+    cmd = [sys.executable, "-m", "fourarm", "run", "--strategy", "C+F", "--seed", "0",
+           "--max-time-s", str(seconds), "--bridge", mode, "--rate-hz", str(rate_hz),
+           "--domain-id", str(domain), "--out", str(out), "--quiet"]
+    t0 = time.perf_counter()
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    if r.returncode not in (0, 3):
+        raise RuntimeError(f"bench --bridge: {' '.join(cmd[2:])} failed: {r.stderr[-800:]}")
+    m = json.loads((out / "metrics.json").read_text())
+    m["process_wall_s"] = time.perf_counter() - t0
+    return m
+
+
+def bench_bridge(quick: bool = False, progress: bool = True) -> dict:
+    """The bridge's figures (issue 15): a lockstep trial's wall time against the same trial
+    in process, and realtime trials at 200 Hz and 1 kHz: the controller's tick period (p50,
+    p99, max), missed deadlines on both sides, late commands, and the loopback round trip
+    from the devices' state to the controller's answer."""
+    seconds = 4.0 if quick else 30.0
+    res: dict = {"quick": quick, "bridge_trial_s": seconds}
+    with tempfile.TemporaryDirectory() as d:
+        d = Path(d)
+        _stage("in-process trial (reference)", progress)
+        from fourarm.trial.run import run_trial
+
+        p = load_params(strategy="C+F")
+        run_trial(p, 0, "default", 1.0)  # compiled before timing
+        t0 = time.perf_counter()
+        run_trial(p, 0, "default", seconds)
+        inproc = time.perf_counter() - t0
+        _stage("lockstep trial over the bridge", progress)
+        m = _bridged_trial(d / "lockstep", "lockstep", seconds, 200, 171)
+        res["lockstep_trial_wall_s"] = m["wall_time_s"]
+        res["in_process_trial_wall_s"] = inproc
+        res["lockstep_over_in_process_ratio"] = m["wall_time_s"] / inproc
+        res["lockstep_tick_period_p50_ms"] = m["bridge"]["period"]["period_p50_ms"]
+        for rate in (200, 1000):
+            _stage(f"realtime trial over the bridge at {rate} Hz", progress)
+            m = _bridged_trial(d / f"rt{rate}", "realtime", seconds, rate, 172)
+            b, dev = m["bridge"], m["bridge"]["devices"]
+            rt = dev["round_trip_ms"] or {}
+            res[f"realtime_{rate}hz"] = {
+                "period_p50_ms": b["period"]["period_p50_ms"],
+                "period_p99_ms": b["period"]["period_p99_ms"],
+                "period_max_ms": b["period"]["period_max_ms"],
+                "controller_missed": b["period"]["overruns"],
+                "devices_missed": dev["period"]["overruns"],
+                "ticks": dev["period"]["ticks"],
+                "late_commands": dev["late_commands"],
+                "round_trip_p50_ms": rt.get("p50"), "round_trip_p99_ms": rt.get("p99"),
+                "round_trip_max_ms": rt.get("max"), "watchdog_events": len(b["events"])}
+    res["machine"] = {"cpu": _cpu_model(), "cores": os.cpu_count(),
+                      "python": platform.python_version()}
+    return res
+
+
+def format_bridge(r: dict) -> str:
+    lines = ["quantity                               value",
+             "-------------------------------------  -----------",
+             f"lockstep trial wall (s)                {r['lockstep_trial_wall_s']:11.2f}",
+             f"in-process trial wall (s)              {r['in_process_trial_wall_s']:11.2f}",
+             f"lockstep over in-process ratio         {r['lockstep_over_in_process_ratio']:11.2f}",
+             f"lockstep tick period p50 (ms)          {r['lockstep_tick_period_p50_ms']:11.2f}"]
+    for rate in (200, 1000):
+        v = r[f"realtime_{rate}hz"]
+        lines.append(f"realtime {rate} Hz: period p50 / p99 / max {v['period_p50_ms']:.2f} / "
+                     f"{v['period_p99_ms']:.2f} / {v['period_max_ms']:.2f} ms; missed "
+                     f"{v['controller_missed']} (controller), {v['devices_missed']} (devices) "
+                     f"of {v['ticks']}; late commands {v['late_commands']}; round trip p50 / "
+                     f"p99 / max {v['round_trip_p50_ms'] or 0:.2f} / "
+                     f"{v['round_trip_p99_ms'] or 0:.2f} / {v['round_trip_max_ms'] or 0:.2f} ms")
+    m = r["machine"]
+    lines.append(f"machine: {m['cpu']}, {m['cores']} cores; python {m['python']}; "
+                 f"{r['bridge_trial_s']:g} s trials (C+F)")
+    return "\n".join(lines)
+
+
+def main_bench(as_json: bool, quick: bool, bridge: bool = False) -> int:
+    r = bench_bridge(quick) if bridge else run_bench(quick)
+    fmt = format_bridge if bridge else format_bench
+    print(json.dumps(r, indent=2) if as_json else fmt(r))
     return 0

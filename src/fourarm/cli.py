@@ -127,7 +127,7 @@ def cmd_control(args) -> int:
         p, out, variant=strategy.name, seed=args.seed, participant=args.participant_name,
         mcap=args.mcap, mode=args.bridge, max_time_s=args.max_time_s,
         domain_id=args.domain_id or 0, interface=args.interface,
-        watchdog_periods=args.watchdog_periods, give_up_s=args.give_up_s)
+        watchdog_periods=args.watchdog_periods, give_up_s=args.give_up_s, clock=args.clock)
     if args.quiet:  # run --bridge reports the trial; a lost link is said here too
         if message:
             print(f"fourarm control: {message}", file=sys.stderr)
@@ -146,7 +146,8 @@ def cmd_serve(args) -> int:
     participant = args.participant
     if participant not in ("default", "scripted"):
         participant = load_participant(participant)  # a bad file fails here
-    return serve(p, Path(args.report) if args.report else None, participant=participant,
+    return serve(p, Path(args.report) if args.report else None,
+                 Path(args.replay) if args.replay else None, participant=participant,
                  seed=args.seed, max_time_s=args.max_time_s, mode=args.bridge,
                  domain_id=args.domain_id or 0, interface=args.interface,
                  variant=strategy.name, watchdog_periods=args.watchdog_periods,
@@ -263,7 +264,7 @@ def cmd_replay(args) -> int:
 def cmd_bench(args) -> int:
     from fourarm.bench import main_bench
 
-    return main_bench(args.json, args.quick)
+    return main_bench(args.json, args.quick, args.bridge)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -313,6 +314,11 @@ def build_parser() -> argparse.ArgumentParser:
     sc.add_argument("--out", metavar="DIR")
     sc.add_argument("--mcap", action="store_true", help="also write trial.mcap")
     sc.add_argument("--participant-name", default="devices", help=argparse.SUPPRESS)
+    sc.add_argument("--clock", choices=("devices", "stamps"), default="devices",
+                    help="devices: the devices' step messages give each tick's time (the "
+                         "stand-in); stamps: tick on the controller's own clock and take the "
+                         "sample times from the header stamps (drivers that publish only the "
+                         "standard messages; realtime)")
     sc.add_argument("--quiet", action="store_true")
     _bridge_options(sc, required=True)
     sc.set_defaults(func=cmd_control)
@@ -327,6 +333,8 @@ def build_parser() -> argparse.ArgumentParser:
     sv.add_argument("--seed", type=_positive_int, default=0)
     sv.add_argument("--max-time-s", type=_positive_float, default=300.0)
     sv.add_argument("--report", metavar="FILE", help="write the devices' report (JSON)")
+    sv.add_argument("--replay", metavar="FILE",
+                    help="write the trial's exact replay (replay.npz: the devices' physics)")
     _bridge_options(sv, required=True)
     sv.set_defaults(func=cmd_serve)
 
@@ -398,6 +406,9 @@ def build_parser() -> argparse.ArgumentParser:
     sb = sub.add_parser("bench", help="speed: strategy tick, participant, trial vs physics, study")
     sb.add_argument("--json", action="store_true")
     sb.add_argument("--quick", action="store_true", help="a reduced run in seconds")
+    sb.add_argument("--bridge", action="store_true",
+                    help="the DDS bridge instead: lockstep cost, realtime periods at 200 Hz "
+                         "and 1 kHz, missed deadlines, loopback round trips")
     sb.set_defaults(func=cmd_bench)
     return ap
 

@@ -13,6 +13,14 @@ at the time limit, one tick after the participant is done, or within 2 s of a sa
 - **lockstep**: one tick per device tick, every message used once (the bit-for-bit mode).
 - **realtime**: a tick on each new device state, with the newest sample of every topic.
 
+The clock (``clock``): with ``devices`` (the stand-in's way) each tick's exact trial time and
+sample times come in the devices' ``step`` message. With ``stamps`` (drivers that publish only
+the standard messages) the controller ticks on its own clock at the control rate with the
+newest sample of each topic, the sample times are the messages' header stamps, and the
+trial time is the first sample's stamp plus the time elapsed since it arrived (the drivers'
+clock must run at the wall clock's pace, as ROS time does; no energy packets come back, so
+the platforms' tanks cannot run there).
+
 The watchdog (:mod:`fourarm.bridge.watchdog`) logs every silence of the devices and its end;
 after ``give_up_s`` of silence the controller ends with a clear message and exit status 4,
 and writes the trial up to there.
@@ -26,8 +34,10 @@ from typing import NamedTuple
 import numpy as np
 
 from fourarm.bridge import codec, link
+from fourarm.bridge import messages as m
 from fourarm.bridge.watchdog import DEFAULT_GIVE_UP_S, DEFAULT_PERIODS, Watchdog
 from fourarm.deadlines import DeadlineMonitor
+from fourarm.errors import ConfigError
 from fourarm.jit import jit, specialized
 from fourarm.params import Params
 from fourarm.sim import log_schema as L
@@ -39,7 +49,8 @@ from fourarm.strategies.tick import tick
 from fourarm.trial.run import CHUNK_S
 
 EXIT_DEVICES_LOST = 4
-START_TIMEOUT_S = 60.0
+CLOCKS = ("devices", "stamps")
+START_TIMEOUT_S = 600.0  # the other process may be compiling (a cold cache: minutes)
 
 
 class ControlState(NamedTuple):
@@ -74,8 +85,13 @@ class Controller:
     def __init__(self, p: Params, variant: str | None = None, mode: str = "lockstep",
                  max_time_s: float = 300.0, domain_id: int = 0, interface: str = "lo",
                  watchdog_periods: int = DEFAULT_PERIODS,
-                 give_up_s: float = DEFAULT_GIVE_UP_S):
-        self.p, self.mode = p, mode
+                 give_up_s: float = DEFAULT_GIVE_UP_S, clock: str = "devices"):
+        if clock not in CLOCKS:
+            raise ConfigError(f"--clock {clock!r}: expected one of {', '.join(CLOCKS)}")
+        if clock == "stamps" and mode == "lockstep":
+            raise ConfigError("--clock stamps needs --bridge realtime (lockstep steps on the "
+                              "devices' step messages)")
+        self.p, self.mode, self.clock = p, mode, clock
         self.dt = p.timing.control_dt_s
         self.strategy = SharedControl(p, variant)
         self.n_ticks = int(round(max_time_s / self.dt))
@@ -91,7 +107,9 @@ class Controller:
             mode, publish=[*link.command_topics(), link.CONTROLLER_STEP],
             take=[*link.state_topics(), link.DEVICE_STEP, link.DEVICE_LOG],
             domain_id=domain_id, interface=interface)
-        self.state_names = [n for n, _ in link.state_topics()] + [link.DEVICE_STEP[0]]
+        self.state_names = [n for n, _ in link.state_topics()]
+        if clock == "devices":
+            self.state_names.append(link.DEVICE_STEP[0])
         self.device_columns = np.array(L.DEVICE_COLUMNS)
         self.tick_count = 0
         self.message = ""
@@ -135,6 +153,8 @@ class Controller:
         """The devices' columns from their log rows (waiting for device tick ``wait_for``
         in lockstep); returns whether the devices said they are done."""
         done = False
+        if self.clock == "stamps":  # no device ticks to align their rows with
+            return done
         name = link.DEVICE_LOG[0]
         deadline = time.monotonic() + self.watchdog.give_up_s
         while True:
@@ -150,6 +170,42 @@ class Controller:
             done = done or bool(row.done)
             if wait_for is not None and int(row.tick) >= wait_for:
                 return done
+
+    def _wait_own_clock(self) -> dict | None:
+        """``clock = stamps``: the newest sample of each topic at the next period of the
+        controller's own clock, with a ``step`` made from their header stamps; None when the
+        devices went silent for ``give_up_s``."""
+        dm = self.deadlines
+        while True:
+            deadline = dm.next_deadline_s()
+            now = time.monotonic()
+            if deadline is not None and deadline > now:
+                time.sleep(deadline - now)
+            more = self.link.gather(self.state_names, 0.0, newest=True, check=codec.check)
+            now = time.monotonic()
+            t = (self._stamp0 + now - self._mono0) if self._stamp0 is not None else 0.0
+            if more:
+                self._last.update(more)
+                self.watchdog.fed(t)
+            if len(self._last) == len(self.state_names) and not self.watchdog.check(t):
+                if self._stamp0 is None:
+                    first = self._last[self.state_names[0]].header.stamp
+                    self._stamp0, self._mono0 = m.seconds(first), now
+                    t = self._stamp0
+                stamps = [m.seconds(self._last[link.side_topic(s, suf)].header.stamp)
+                          for suf in ("arm/joint_states", "platform/joint_states")
+                          for s in link.SIDES]
+                got = dict(self._last)
+                got[link.DEVICE_STEP[0]] = m.Step(
+                    m.Header(m.stamp(t), "world"), self.tick_count, t,
+                    [stamps[0], stamps[1], stamps[2], stamps[3]], [], 0, False)
+                return got
+            dm.tick(time.monotonic())  # a period with nothing to do still passes
+            if self.watchdog.gone():
+                self.message = (f"no state from the devices for {self.watchdog.give_up_s:.1f} "
+                                f"s (the drivers stopped): trial ended at t = {t:.2f} s, "
+                                "written up to there")
+                return None
 
     def _wait_state(self) -> dict | None:
         """One set of device messages (lockstep: the next; realtime: the newest, once a new
@@ -199,8 +255,9 @@ class Controller:
         lockstep = self.mode == "lockstep"
         self.deadlines = dm = DeadlineMonitor(self.dt)
         rc = 0
+        self._stamp0 = self._mono0 = None
         while self.tick_count < self.n_ticks:
-            got = self._wait_state()
+            got = self._wait_own_clock() if self.clock == "stamps" else self._wait_state()
             if got is None:
                 rc = EXIT_DEVICES_LOST
                 break

@@ -65,9 +65,11 @@ def control_to_dir(p: Params, out: Path, *, variant: str | None = None, seed: in
     return rc, result.metrics, c.message
 
 
-def merge_devices_report(out: Path, report: dict) -> dict:
+def merge_devices_report(out: Path, report: dict, replay: Path | None = None) -> dict:
     """The stand-in's report into the trial's metrics (its workload proxies where the
-    in-process trial has them, the rest under ``bridge.devices``); the manifest again."""
+    in-process trial has them, the rest under ``bridge.devices``) and its exact replay
+    (``replay``, moved to ``replay.npz``) into the folder; the manifest again."""
+    from fourarm.sim.replay import REPLAY_FILE
     from fourarm.trial.files import atomic_write
     from fourarm.trial.folder import write_manifest
 
@@ -79,6 +81,8 @@ def merge_devices_report(out: Path, report: dict) -> dict:
     metrics["participant"] = report.pop("participant", metrics["participant"])
     metrics.setdefault("bridge", {})["devices"] = report
     atomic_write(path, lambda t: t.write_text(json.dumps(metrics, indent=2) + "\n"))
+    if replay is not None and Path(replay).is_file():
+        os.replace(replay, Path(out) / REPLAY_FILE)
     manifest = json.loads((Path(out) / "manifest.json").read_text())
     write_manifest(out, manifest.get("spec"), manifest.get("rows"))
     return metrics
@@ -106,11 +110,13 @@ def run_bridged(a, out: Path) -> tuple[int, dict, str]:
     ensure_fresh_caches()  # once, here, not racing in the two children
     out = Path(out)
     report = out.with_name(out.name + ".devices.json")
+    replay = out.with_name(out.name + ".devices.npz")
     report.unlink(missing_ok=True)
+    replay.unlink(missing_ok=True)
     py = [sys.executable, "-m", "fourarm"]
     env = dict(os.environ)
     serve = subprocess.Popen([*py, "serve", *_common_args(a), "--participant", a.participant,
-                              "--report", str(report)], env=env)
+                              "--report", str(report), "--replay", str(replay)], env=env)
     try:
         control = subprocess.run([*py, "control", *_common_args(a), "--out", str(out),
                                   "--participant-name", a.participant,
@@ -128,8 +134,9 @@ def run_bridged(a, out: Path) -> tuple[int, dict, str]:
         return control.returncode or 1, {}, f"the controller failed (exit {control.returncode})"
     metrics = json.loads((out / "metrics.json").read_text())
     if report.exists():
-        metrics = merge_devices_report(out, json.loads(report.read_text()))
+        metrics = merge_devices_report(out, json.loads(report.read_text()), replay)
         report.unlink()
+    replay.unlink(missing_ok=True)
     message = metrics.get("ended", "")
     if serve_rc not in (0, 4, -9):
         message = (message + "; " if message else "") + f"the stand-in exited {serve_rc}"

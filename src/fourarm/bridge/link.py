@@ -8,8 +8,10 @@ QoS (both modes volatile, like ROS 2's defaults):
 
 - **lockstep**: reliable, keep all. Every message is used exactly once: the devices wait for
   the controller's commands before they step, the controller for the devices' state.
-- **realtime**: best effort, keep last 1 (ROS 2's sensor-data profile, with depth 1): only the
-  newest sample matters; a late one is replaced, never queued.
+- **realtime**: the state and the commands best effort, keep last 1 (ROS 2's sensor-data
+  profile, with depth 1): only the newest sample matters; a late one is replaced, never
+  queued. The two ``step`` topics reliable, keep last 1 (the end of a trial must arrive), the
+  devices' ``log_row`` reliable, keep all (a log, not a control signal: none may be lost).
 """
 
 from __future__ import annotations
@@ -57,13 +59,28 @@ TOPICS = (  # (name, ROS 2 type, publisher, rate) for the documentation and the 
 )
 
 
-def qos(mode: str):
-    """The QoS of every topic in ``mode`` (see the module docstring)."""
+def _ros_type(kind: type) -> str:
+    """``sensor_msgs::msg::dds_::JointState_`` -> ``sensor_msgs/msg/JointState``."""
+    pkg, _, _, name = kind.__idl_typename__.split("::")
+    return f"{pkg}/msg/{name.rstrip('_')}"
+
+
+def markdown_table() -> str:
+    """The topics as the table of ``docs/interfaces.md`` (a test keeps it up to date)."""
+    lines = ["| topic (DDS name `rt/…`) | type | publisher | when |", "| --- | --- | --- | --- |"]
+    lines += [f"| `{n}` | `{_ros_type(t)}` | {who} | {when} |" for n, t, who, when in TOPICS]
+    return "\n".join(lines) + "\n"
+
+
+def qos(mode: str, topic: str = ""):
+    """The QoS of ``topic`` in ``mode`` (see the module docstring)."""
     from cyclonedds.core import Policy, Qos
 
-    if mode == "lockstep":
-        return Qos(Policy.Reliability.Reliable(max_blocking_time=1_000_000_000),
-                   Policy.History.KeepAll, Policy.Durability.Volatile)
+    reliable = Policy.Reliability.Reliable(max_blocking_time=1_000_000_000)
+    if mode == "lockstep" or topic == DEVICE_LOG[0]:
+        return Qos(reliable, Policy.History.KeepAll, Policy.Durability.Volatile)
+    if topic in (DEVICE_STEP[0], CONTROLLER_STEP[0]):
+        return Qos(reliable, Policy.History.KeepLast(1), Policy.Durability.Volatile)
     return Qos(Policy.Reliability.BestEffort, Policy.History.KeepLast(1),
                Policy.Durability.Volatile)
 
@@ -96,11 +113,12 @@ class Link:
         if mode not in MODES:
             raise LinkError(f"--bridge {mode!r}: expected one of {', '.join(MODES)}")
         dp = participant(domain_id, interface)
-        q = qos(mode)
         link = cls(dp, mode)
         for name, kind in publish:
+            q = qos(mode, name)
             link.writers[name] = DataWriter(dp, Topic(dp, ros_topic(name), kind, qos=q), qos=q)
         for name, kind in take:
+            q = qos(mode, name)
             link.readers[name] = DataReader(dp, Topic(dp, ros_topic(name), kind, qos=q), qos=q)
         return link
 

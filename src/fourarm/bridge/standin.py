@@ -28,7 +28,7 @@ from fourarm.bridge import messages as m
 from fourarm.bridge.watchdog import DEFAULT_GIVE_UP_S, DEFAULT_PERIODS, Watchdog
 from fourarm.deadlines import DeadlineMonitor
 from fourarm.jit import jit, specialized
-from fourarm.operator.participant import ParticipantModel, VirtualParticipant
+from fourarm.operator.participant import VirtualParticipant
 from fourarm.params import Params
 from fourarm.sim import log_schema as L
 from fourarm.sim.loop import (
@@ -40,10 +40,11 @@ from fourarm.sim.loop import (
     sense_half,
     write_device_columns,
 )
+from fourarm.sim.replay import Recording
 from fourarm.strategies.tick import hold_records
 from fourarm.trial.drive import participant_act
 
-START_TIMEOUT_S = 60.0  # the other process compiles and builds its model meanwhile
+START_TIMEOUT_S = 600.0  # the other process may be compiling (a cold cache: minutes)
 
 
 @jit
@@ -51,15 +52,6 @@ def devices_sense(ls: LoopState, rng: np.random.Generator) -> None:
     """The first tick's readings (the state the controller gets first)."""
     draw_ft_noise(ls, rng)
     sense_half(ls, rng)
-
-
-@jit
-def devices_act_participant(ls: LoopState, vp: ParticipantModel,
-                            twin_rng: np.random.Generator, rng: np.random.Generator,
-                            leg_rng: np.random.Generator) -> bool:
-    """The commands in ``ls.out`` applied, then the participant's tick; returns done."""
-    act_half(ls, twin_rng)
-    return participant_act(ls, vp, rng, leg_rng)
 
 
 @jit
@@ -89,9 +81,8 @@ class StandIn:
         self.op = make_operator(participant, p, seed)
         self.loop = ClosedLoop(p, self.op, seed=seed, max_time_s=max_time_s, start=False,
                                variant=variant)
-        # the controller keeps the log; the devices only fill their columns of each row
-        self.loop.state = self.loop.state._replace(
-            log=np.zeros((0, L.N_COLUMNS)), log_mode=np.zeros(0, dtype=np.int64))
+        # the exact replay (replay.npz) is the devices' record: they have the physics
+        self.recording = Recording(self.loop) if p.sim.record_replay else None
         self.row = np.full(L.N_COLUMNS, np.nan)
         self.device_columns = np.array(L.DEVICE_COLUMNS)
         self._warm()  # compile (or load) before the controller is waiting on us
@@ -112,8 +103,7 @@ class StandIn:
         calls = [(devices_sense, ls, rng), (devices_advance, ls, self.row, rng),
                  (act_half, ls, rng)]
         if isinstance(self.op, VirtualParticipant):
-            calls.append((devices_act_participant, ls, self.op.model, rng, self.op.rng,
-                          self.op.leg_rng))
+            calls.append((participant_act, ls, self.op.model, self.op.rng, self.op.leg_rng))
         for fn, *args in calls:
             loop._specialized[fn] = specialized(fn, *args)
         hold_records.compile((typeof(ls.k), typeof(ls.x), typeof(ls.out), types.boolean))
@@ -121,12 +111,11 @@ class StandIn:
     # ---------------------------------------------------------------- one tick
 
     def _operator(self) -> bool:
-        """The operator's feet and hands after the commands were applied; returns done."""
+        """The operator's feet and hands, from the percept; returns done."""
         loop, ls = self.loop, self.loop.state
         if isinstance(self.op, VirtualParticipant):
-            return bool(loop.compiled(devices_act_participant, ls, self.op.model,
-                                      loop.twin.rng, self.op.rng, self.op.leg_rng))
-        loop.compiled(act_half, ls, loop.twin.rng)
+            return bool(loop.compiled(participant_act, ls, self.op.model, self.op.rng,
+                                      self.op.leg_rng))
         ls.foot[:] = np.asarray(self.op.act(loop.percept(), loop.rng), dtype=float)
         if ls.uses_hands and hasattr(self.op, "hands"):
             hf, ht = self.op.hands()
@@ -153,6 +142,10 @@ class StandIn:
         """Apply the command in ``ls.out`` and advance one tick; returns the operator's
         done (sticky)."""
         loop, ls = self.loop, self.loop.state
+        loop.compiled(act_half, ls, loop.twin.rng)
+        loop.tick_count = self.ticks
+        if self.recording is not None:  # where an in-process trial stores it: between the
+            self.recording.keyframe()  # tick's commands and the operator's move
         done = self._operator() or done_before
         t_s = float(ls.x[0].t_s)
         loop.compiled(devices_advance, ls, self.row, loop.twin.rng)
@@ -255,13 +248,17 @@ class StandIn:
         return out
 
 
-def serve(p: Params, report: Path | None = None, **kw) -> int:
+def serve(p: Params, report: Path | None = None, replay: Path | None = None, **kw) -> int:
     """Run a stand-in (keywords of :class:`StandIn`); write its :meth:`StandIn.report` as
-    JSON to ``report``. Returns the exit status (0, or 4 when the controller went silent)."""
+    JSON to ``report`` and the trial's exact replay (``replay.npz``, :mod:`fourarm.sim.replay`)
+    to ``replay``. Returns the exit status (0, or 4 when the controller went silent)."""
     s = StandIn(p, **kw)
     try:
         rc = s.run()
     finally:
+        s.loop.tick_count = s.ticks
+        if replay is not None and s.recording is not None:
+            s.recording.save(Path(replay))
         if report is not None:
             tmp = Path(report).with_name(Path(report).name + ".tmp")
             tmp.write_text(json.dumps(s.report(), indent=2) + "\n")
