@@ -170,10 +170,11 @@ class Link:
             best = msg
 
     def gather(self, names, timeout_s: float, newest: bool = False, check=None,
-               stop=None) -> dict:
+               stop=None, complete=None) -> dict:
         """One usable sample of each topic of ``names`` (the oldest waiting, or the newest),
         waiting up to ``timeout_s``; returns what it has then (maybe fewer). ``stop(got)``
-        ends the wait early when it returns True."""
+        ends the wait early when it returns True; ``complete(got)`` says when what it has is
+        enough (default: a sample of every topic)."""
         waitset = self._waitset_for(tuple(names))
         got: dict = {}
         deadline = time.monotonic() + timeout_s
@@ -183,7 +184,8 @@ class Link:
                     msg = self.take_one(n, newest, check)
                     if msg is not None:
                         got[n] = msg
-            if len(got) == len(names) or (stop is not None and stop(got)):
+            done = complete(got) if complete is not None else len(got) == len(names)
+            if done or (stop is not None and stop(got)):
                 return got
             remaining = deadline - time.monotonic()
             if remaining <= 0:

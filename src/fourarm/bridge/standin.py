@@ -133,6 +133,12 @@ class StandIn:
         step = got.get(link.CONTROLLER_STEP[0])
         return step is not None and step.done
 
+    def _answered(self, got: dict) -> bool:
+        """Every command is there, and the controller's step answers this tick (a command
+        left over from an earlier tick does not end the wait)."""
+        step = got.get(link.CONTROLLER_STEP[0])
+        return len(got) == len(self.commands) and int(step.tick) >= self.ticks
+
     def _hold(self) -> None:
         """The watchdog's hold: damping on the arms, no torque on the platforms."""
         ls = self.loop.state
@@ -207,7 +213,8 @@ class StandIn:
             sent_at.pop(self.ticks - 50, None)
             answer_by = dm.next_deadline_s() - 0.2 * self.dt
             got = self.link.gather(self.commands, max(answer_by - time.monotonic(), 0.0),
-                                   newest=True, check=codec.check, stop=self._stop)
+                                   newest=True, check=codec.check, stop=self._stop,
+                                   complete=self._answered)
             if self._stop(got):
                 return 0
             step = got.get(link.CONTROLLER_STEP[0])
