@@ -3,6 +3,7 @@ DDS on loopback, and trials as MCAP files with ROS 2 schemas."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import subprocess
 import sys
@@ -114,6 +115,19 @@ def _bridge_args(domain: int, mode: str, max_time_s: float, seed: int = 2,
 def _start(command: str, args: list, **kw) -> subprocess.Popen:
     return subprocess.Popen([*FOURARM, command, *args], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, **kw)
+
+
+@contextlib.contextmanager
+def _pair(serve_args: list, control_args: list):
+    """A stand-in and a controller as two processes; both gone at the end."""
+    procs = (_start("serve", serve_args), _start("control", control_args))
+    try:
+        yield procs
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+            p.wait()
 
 
 def _wait_serving(serve: subprocess.Popen, timeout_s: float = 900.0) -> None:
@@ -242,9 +256,8 @@ def test_the_watchdog_logs_a_paused_stand_in_and_holds_for_a_paused_controller(t
     import signal
 
     domain, out, report = 163, tmp_path / "wd", tmp_path / "devices.json"
-    serve = _start("serve", _bridge_args(domain, "realtime", 7) + ["--report", str(report)])
-    control = _start("control", _bridge_args(domain, "realtime", 7) + ["--out", str(out)])
-    try:
+    with _pair(_bridge_args(domain, "realtime", 7) + ["--report", str(report)],
+               _bridge_args(domain, "realtime", 7) + ["--out", str(out)]) as (serve, control):
         _wait_serving(serve)
         time.sleep(1.0)
         serve.send_signal(signal.SIGSTOP)
@@ -256,10 +269,6 @@ def test_the_watchdog_logs_a_paused_stand_in_and_holds_for_a_paused_controller(t
         control.send_signal(signal.SIGCONT)
         _, c_err = control.communicate(timeout=120)
         serve.communicate(timeout=60)
-    finally:
-        for p in (serve, control):
-            if p.poll() is None:
-                p.kill()
     assert control.returncode == 0, c_err[-2000:]
     m_ = json.loads((out / "metrics.json").read_text())
     events = [e["event"] for e in m_["bridge"]["events"]]
@@ -274,20 +283,15 @@ def test_the_watchdog_logs_a_paused_stand_in_and_holds_for_a_paused_controller(t
 
 def test_killing_the_stand_in_ends_the_controller_with_a_clear_message(tmp_path):
     domain, out = 164, tmp_path / "kill"
-    serve = _start("serve", _bridge_args(domain, "realtime", 30))
-    control = _start("control", _bridge_args(domain, "realtime", 30, give_up_s=1.5)
-                     + ["--out", str(out)])
-    try:
+    with _pair(_bridge_args(domain, "realtime", 30),
+               _bridge_args(domain, "realtime", 30, give_up_s=1.5) + ["--out", str(out)]
+               ) as (serve, control):
         _wait_serving(serve)
         time.sleep(1.0)
         serve.kill()
         t_kill = time.time()
         _, err = control.communicate(timeout=60)
         ended_after_s = time.time() - t_kill
-    finally:
-        for p in (serve, control):
-            if p.poll() is None:
-                p.kill()
     assert control.returncode == 4
     assert "no state from the devices for 1.5 s" in err
     assert ended_after_s < 10
@@ -343,16 +347,11 @@ def test_the_controller_runs_on_header_stamps_alone_as_with_plain_ros_drivers(tm
     """``--clock stamps``: no step messages used; the controller ticks on its own 200 Hz
     clock and judges each sample's age from its header stamp."""
     domain, out = 166, tmp_path / "stamps"
-    serve = _start("serve", _bridge_args(domain, "realtime", 3))
-    control = _start("control", _bridge_args(domain, "realtime", 3) + ["--clock", "stamps",
-                                                                         "--out", str(out)])
-    try:
+    with _pair(_bridge_args(domain, "realtime", 3),
+               _bridge_args(domain, "realtime", 3) + ["--clock", "stamps", "--out", str(out)]
+               ) as (serve, control):
         _, err = control.communicate(timeout=600)
         serve.communicate(timeout=60)
-    finally:
-        for p in (serve, control):
-            if p.poll() is None:
-                p.kill()
     assert control.returncode == 0, err[-2000:]
     log = _parquet(out / "trial.parquet").to_pydict()
     assert len(log["t_s"]) == 600

@@ -337,3 +337,15 @@ def test_deadline_monitor_counts_overruns_and_trips():
     s = d.summary()
     assert s["overruns"] == 3 and s["longest_miss_run"] == 3 and s["tripped"]
     assert s["period_p50_ms"] == pytest.approx(5.0)
+
+
+def test_a_following_deadline_monitor_counts_late_ticks_not_a_shifted_phase():
+    """The bridge's controller follows the devices' clock: one 3 ms shift of their phase is
+    one late tick, not a late tick for ever after (as for a loop with its own schedule)."""
+    own, follow = DeadlineMonitor(0.005), DeadlineMonitor(0.005, follow=True)
+    times = [0.005 * k for k in range(10)] + [0.005 * k + 0.003 for k in range(10, 20)]
+    for t in times:
+        own.tick(t)
+        follow.tick(t)
+    assert follow.overruns == 1
+    assert own.overruns == 10

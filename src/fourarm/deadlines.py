@@ -19,11 +19,16 @@ import numpy as np
 class DeadlineMonitor:
     """Counts overruns of a periodic loop. ``period_s`` the control period (s);
     ``tolerance_s`` the lateness allowed before a tick counts as missed (default: a fifth of
-    the period); ``max_consecutive_misses`` misses in a row make :attr:`tripped` True."""
+    the period); ``max_consecutive_misses`` misses in a row make :attr:`tripped` True.
+    ``follow``: the loop does not keep its own schedule but follows another clock (the bridge's
+    controller ticks when the devices' state arrives): each deadline is one period after the
+    last tick, so a tick is missed when it comes more than a period plus the tolerance after
+    the one before."""
 
     period_s: float
     max_consecutive_misses: int = 10
     tolerance_s: float | None = None
+    follow: bool = False
     ticks: int = 0
     overruns: int = 0
     consecutive: int = 0
@@ -63,7 +68,7 @@ class DeadlineMonitor:
         else:
             self.consecutive = 0
         self._deadline_s += self.period_s
-        if now_s > self._deadline_s:
+        if self.follow or now_s > self._deadline_s:
             self._deadline_s = now_s + self.period_s
         return missed
 

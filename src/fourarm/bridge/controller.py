@@ -253,7 +253,8 @@ class Controller:
         self._last: dict = {}
         chunk = max(1, int(round(CHUNK_S / self.dt)))
         lockstep = self.mode == "lockstep"
-        self.deadlines = dm = DeadlineMonitor(self.dt)
+        # on the devices' clock the controller follows their pace; on its own it keeps one
+        self.deadlines = dm = DeadlineMonitor(self.dt, follow=self.clock == "devices")
         rc = 0
         self._stamp0 = self._mono0 = None
         while self.tick_count < self.n_ticks:
