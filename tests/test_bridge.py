@@ -60,6 +60,12 @@ def test_a_bad_interface_or_domain_is_one_line():
         domain_config("eth 0")
     with pytest.raises(ConfigError, match="--domain-id"):
         participant(domain_id=500)
+    with pytest.raises(ConfigError, match="no such network interface"):
+        participant(domain_id=3, interface="eth9")
+    r = subprocess.run([sys.executable, "-m", "fourarm", "run", "--strategy", "U", "--bridge",
+                        "lockstep", "--interface", "eth9"], capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "eth9" in r.stderr
 
 
 def test_a_trial_as_mcap_opens_with_every_topic_and_its_values(tmp_path):

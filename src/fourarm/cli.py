@@ -102,10 +102,16 @@ def _bridge_outcome(name: str, m: dict, out: Path, rc: int, message: str) -> int
 
 
 def _run_bridged(args, p, out: Path) -> int:
+    from fourarm.bridge.dds import check_interface
     from fourarm.bridge.launch import at_rate, run_bridged
     from fourarm.trial.folder import check_out_dir
 
-    at_rate(p, args.rate_hz)  # a bad rate fails here, before any process starts
+    at_rate(p, args.rate_hz)  # a bad rate or interface fails here, before any process starts
+    check_interface(args.interface)
+    if args.participant not in ("default", "scripted"):
+        from fourarm.operator.population import load_participant
+
+        load_participant(args.participant)  # a bad file is one line here, not in a child
     check_out_dir(out).rmdir()  # the path is usable (the controller writes it)
     if args.video or args.rerun:
         raise ConfigError("--video and --rerun need the twin in this process: run without "

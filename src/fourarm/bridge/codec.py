@@ -97,12 +97,17 @@ def check(topic: str, msg) -> str:
 # ---------------------------------------------------------------------- devices -> controller
 
 
-def state_messages(x, effort: np.ndarray, tick: int, done: bool = False) -> dict:
+def state_messages(x, effort: np.ndarray, tick: int, done: bool = False,
+                   clock_offset_s: float = 0.0) -> dict:
     """The devices' messages of one tick from the Sensed record ``x`` (as the ports read
-    it) and the torque the platform motors apply now (``effort`` (2, 5))."""
+    it) and the torque the platform motors apply now (``effort`` (2, 5)). Header stamps are
+    the sample times plus ``clock_offset_s``: 0 gives the trial time (simulated time, as ROS's
+    ``/clock`` in lockstep), the wall clock's offset gives ROS time (realtime, as drivers
+    stamp); the ``step`` message always holds the exact trial times."""
     msgs = {}
     for i, side in enumerate(link.SIDES):
-        t_arm, t_plat = float(x.sample_t_s[i]), float(x.sample_t_s[2 + i])
+        t_arm = float(x.sample_t_s[i]) + clock_offset_s
+        t_plat = float(x.sample_t_s[2 + i]) + clock_offset_s
         q = x.palm_quat_wxyz[i]
         msgs[link.side_topic(side, "arm/joint_states")] = m.JointState(
             _header(t_arm, f"lwr_{side}"), arm_joint_names(side),
@@ -120,7 +125,7 @@ def state_messages(x, effort: np.ndarray, tick: int, done: bool = False) -> dict
             _header(t_plat, f"platform_{side}"), platform_joint_names(side),
             x.xi[i].tolist(), x.xi_dot[i].tolist(), effort[i].tolist())
     msgs[link.DEVICE_STEP[0]] = m.Step(
-        _header(float(x.t_s), "world"), tick, float(x.t_s), x.sample_t_s.tolist(),
+        _header(float(x.t_s) + clock_offset_s, "world"), tick, float(x.t_s), x.sample_t_s.tolist(),
         x.energy_in_j.tolist(), 0, done)
     return msgs
 

@@ -16,10 +16,10 @@ at the time limit, one tick after the participant is done, or within 2 s of a sa
 The clock (``clock``): with ``devices`` (the stand-in's way) each tick's exact trial time and
 sample times come in the devices' ``step`` message. With ``stamps`` (drivers that publish only
 the standard messages) the controller ticks on its own clock at the control rate with the
-newest sample of each topic, the sample times are the messages' header stamps, and the
-trial time is the first sample's stamp plus the time elapsed since it arrived (the drivers'
-clock must run at the wall clock's pace, as ROS time does; no energy packets come back, so
-the platforms' tanks cannot run there).
+newest sample of each topic, the sample times are the messages' header stamps (ROS time: the
+wall clock, on this machine or synchronised to it), and the trial time is the wall clock
+since the first tick (no energy packets come back, so the platforms' tanks cannot run
+there).
 
 The watchdog (:mod:`fourarm.bridge.watchdog`) logs every silence of the devices and its end;
 after ``give_up_s`` of silence the controller ends with a clear message and exit status 4,
@@ -182,18 +182,15 @@ class Controller:
             if deadline is not None and deadline > now:
                 time.sleep(deadline - now)
             more = self.link.gather(self.state_names, 0.0, newest=True, check=codec.check)
-            now = time.monotonic()
-            t = (self._stamp0 + now - self._mono0) if self._stamp0 is not None else 0.0
+            if self._t0_wall is None:
+                self._t0_wall = time.time()
+            t = time.time() - self._t0_wall
             if more:
                 self._last.update(more)
                 self.watchdog.fed(t)
             if len(self._last) == len(self.state_names) and not self.watchdog.check(t):
-                if self._stamp0 is None:
-                    first = self._last[self.state_names[0]].header.stamp
-                    self._stamp0, self._mono0 = m.seconds(first), now
-                    t = self._stamp0
                 stamps = [m.seconds(self._last[link.side_topic(s, suf)].header.stamp)
-                          for suf in ("arm/joint_states", "platform/joint_states")
+                          - self._t0_wall for suf in ("arm/joint_states", "platform/joint_states")
                           for s in link.SIDES]
                 got = dict(self._last)
                 got[link.DEVICE_STEP[0]] = m.Step(
@@ -256,7 +253,7 @@ class Controller:
         # on the devices' clock the controller follows their pace; on its own it keeps one
         self.deadlines = dm = DeadlineMonitor(self.dt, follow=self.clock == "devices")
         rc = 0
-        self._stamp0 = self._mono0 = None
+        self._t0_wall = None
         while self.tick_count < self.n_ticks:
             got = self._wait_own_clock() if self.clock == "stamps" else self._wait_state()
             if got is None:

@@ -21,13 +21,31 @@ def domain_config(interface: str = "lo", trace_file: str | None = None) -> str:
             f"name={quoteattr(interface)}/></Interfaces></General>{trace}</Domain></CycloneDDS>")
 
 
+def check_interface(interface: str) -> None:
+    """ConfigError unless ``interface`` is a network interface of this machine."""
+    import socket
+
+    domain_config(interface)  # the name's form
+    names = [n for _, n in socket.if_nameindex()]
+    if interface not in names:
+        raise ConfigError(f"--interface {interface!r}: no such network interface here "
+                          f"(there are: {', '.join(names)})")
+
+
 def participant(domain_id: int = 0, interface: str = "lo", trace_file: str | None = None):
     """A DomainParticipant on ``domain_id`` (0-232) limited to ``interface``."""
+    from cyclonedds.core import DDSException
     from cyclonedds.domain import Domain, DomainParticipant
 
     if not 0 <= int(domain_id) <= 232:
         raise ConfigError(f"--domain-id {domain_id}: expected 0-232 (DDS domain ids)")
-    domain = Domain(int(domain_id), domain_config(interface, trace_file))
+    config = domain_config(interface, trace_file)
+    check_interface(interface)
+    try:
+        domain = Domain(int(domain_id), config)
+    except DDSException as exc:
+        raise ConfigError(f"DDS domain {domain_id} on {interface}: Cyclone DDS refused it "
+                          f"({exc})") from exc
     dp = DomainParticipant(int(domain_id))
     dp._fourarm_domain = domain  # keep the configured domain alive with its participant
     return dp

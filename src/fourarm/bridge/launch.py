@@ -117,18 +117,29 @@ def run_bridged(a, out: Path) -> tuple[int, dict, str]:
     env = dict(os.environ)
     serve = subprocess.Popen([*py, "serve", *_common_args(a), "--participant", a.participant,
                               "--report", str(report), "--replay", str(replay)], env=env)
+    control = subprocess.Popen([*py, "control", *_common_args(a), "--out", str(out),
+                                "--participant-name", a.participant,
+                                *(["--mcap"] if a.mcap else []), "--quiet"], env=env)
     try:
-        control = subprocess.run([*py, "control", *_common_args(a), "--out", str(out),
-                                  "--participant-name", a.participant,
-                                  *(["--mcap"] if a.mcap else []), "--quiet"], env=env)
+        serve_gone_at = None
+        while control.poll() is None:
+            time.sleep(0.05)
+            if serve_gone_at is None and serve.poll() is not None and serve.returncode != 0:
+                serve_gone_at = time.monotonic()  # the controller notices within give_up_s
+            if serve_gone_at is not None and time.monotonic() - serve_gone_at > \
+                    a.give_up_s + 5.0:  # it never matched: it would wait for its start
+                control.kill()
+                control.wait()
+                return 1, {}, f"the stand-in failed (exit {serve.returncode}; its error above)"
         try:
             serve_rc = serve.wait(timeout=a.give_up_s + 10)
         except subprocess.TimeoutExpired:
             serve.kill()
             serve_rc = serve.wait()
     except BaseException:
-        serve.kill()
-        serve.wait()
+        for proc in (serve, control):
+            proc.kill()
+            proc.wait()
         raise
     if control.returncode not in (0, 3, 4) or not (out / "metrics.json").exists():
         return control.returncode or 1, {}, f"the controller failed (exit {control.returncode})"

@@ -124,9 +124,12 @@ class StandIn:
         return bool(getattr(self.op, "done", False))
 
     def _publish_state(self, done: bool = False) -> None:
+        """This tick's state; realtime stamps are ROS time (the wall clock), lockstep ones
+        the trial time."""
         ls = self.loop.state
-        for name, msg in codec.state_messages(ls.x[0], ls.net.got_tau, self.ticks,
-                                              done).items():
+        offset = time.time() - float(ls.x[0].t_s) if self.mode == "realtime" else 0.0
+        for name, msg in codec.state_messages(ls.x[0], ls.net.got_tau, self.ticks, done,
+                                              offset).items():
             self.link.publish(name, msg)
 
     def _stop(self, got: dict) -> bool:
