@@ -13,6 +13,9 @@ import numpy as np
 from numba import config, njit, typeof
 
 jit = njit(cache=True)
+# the same, inlined into its compiled callers at numba's IR level (a function that a hot
+# compiled function calls once per tick, split out to be called alone elsewhere)
+jit_inline = njit(cache=True, inline="always")
 
 
 def specialized(dispatcher, *args):

@@ -24,7 +24,7 @@ from typing import NamedTuple
 import numpy as np
 
 from fourarm.control.spatial import copy2
-from fourarm.jit import jit, specialized
+from fourarm.jit import jit, jit_inline, specialized
 from fourarm.params.geometry import rest_palm_positions
 from fourarm.params.model import Params
 from fourarm.percept import (
@@ -130,7 +130,7 @@ def write_percept(ls: LoopState) -> None:
     b[P_MODE] = ls.s[0].mode
 
 
-@jit
+@jit_inline
 def sense_half(ls: LoopState, rng: np.random.Generator) -> None:
     """The devices' half before the strategy: ports read (each sample stamped with the trial
     time it was taken), then the platform messages over the network
@@ -154,7 +154,7 @@ def sense_half(ls: LoopState, rng: np.random.Generator) -> None:
         x.energy_in_j[1] = net.energy_up[1]
 
 
-@jit
+@jit_inline
 def act_half(ls: LoopState, rng: np.random.Generator) -> None:
     """The devices' half after the strategy, from the command in ``ls.out`` (wrench,
     platform torques, the robots' energy packets): the platform commands over the network,
@@ -193,7 +193,7 @@ def control_half(ls: LoopState, rng: np.random.Generator) -> None:
     act_half(ls, rng)
 
 
-@jit
+@jit_inline
 def write_control_columns(row: np.ndarray, x, out, s) -> None:
     """The columns of one log row that the controller knows (``fourarm.sim.log_schema``,
     all but ``DEVICE_COLUMNS``): the tick's readings ``x`` (Sensed), command and telemetry
@@ -235,7 +235,7 @@ def write_control_columns(row: np.ndarray, x, out, s) -> None:
         row[L.SCALE_ROBOT[i]] = out.tank_scale[i]
 
 
-@jit
+@jit_inline
 def write_device_columns(row: np.ndarray, ls: LoopState) -> None:
     """The columns of one log row that only the devices know (``DEVICE_COLUMNS``): the
     object and the scale, the operator's hands and feet, the platforms as they are (their
@@ -281,7 +281,7 @@ def write_log_row(ls: LoopState) -> None:
     record_inputs_row(ls, n)
 
 
-@jit
+@jit_inline
 def record_inputs_row(ls: LoopState, n: int) -> None:
     """Tick ``n``'s ctrl and object wrench, where the physics inputs are recorded."""
     inputs = ls.inputs

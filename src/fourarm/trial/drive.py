@@ -15,12 +15,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from fourarm.jit import jit
+from fourarm.jit import jit, jit_inline
 from fourarm.operator.participant import ParticipantModel, VirtualParticipant, participant_tick
 from fourarm.sim.loop import ClosedLoop, LoopState, next_tick
 
 
-@jit
+@jit_inline
 def participant_act(ls: LoopState, vp: ParticipantModel, rng: np.random.Generator,
                     leg_rng: np.random.Generator) -> bool:
     """The participant's tick between the loop's two halves: its feet (``ls.foot``) and
