@@ -371,3 +371,18 @@ def test_stamps_need_realtime():
     r = subprocess.run([*FOURARM, "control", "--strategy", "U", "--clock", "stamps"],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and "--clock stamps needs --bridge realtime" in r.stderr
+
+
+def test_the_scripted_operator_over_the_bridge_is_its_in_process_trial(tmp_path):
+    """The stand-in's other operator path (an operator acting from Python each tick)."""
+    ref, out = tmp_path / "ref", tmp_path / "bridge"
+    common = ["--strategy", "C", "--participant", "scripted", "--max-time-s", "3", "--quiet"]
+    r = subprocess.run([*FOURARM, "run", *common, "--out", str(ref)], capture_output=True,
+                       text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-1500:]
+    r = subprocess.run([*FOURARM, "run", *common, "--out", str(out), "--bridge", "lockstep",
+                        "--domain-id", "167"], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-1500:]
+    a, b = _parquet(ref / "trial.parquet"), _parquet(out / "trial.parquet")
+    assert a.num_rows == b.num_rows == 600
+    assert [c for c in a.schema.names if not a[c].equals(b[c])] == []

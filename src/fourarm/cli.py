@@ -131,7 +131,7 @@ def cmd_control(args) -> int:
     out = Path(args.out or f"out/control_{strategy.name}_seed{args.seed}")
     rc, m, message = control_to_dir(
         p, out, variant=strategy.name, seed=args.seed, participant=args.participant_name,
-        mcap=args.mcap, mode=args.bridge, max_time_s=args.max_time_s,
+        mcap=args.mcap, progress=not args.quiet, mode=args.bridge, max_time_s=args.max_time_s,
         domain_id=args.domain_id or 0, interface=args.interface,
         watchdog_periods=args.watchdog_periods, give_up_s=args.give_up_s, clock=args.clock)
     if args.quiet:  # run --bridge reports the trial; a lost link is said here too

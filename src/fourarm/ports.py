@@ -1,6 +1,8 @@
 """The ports a strategy talks to: arm state and F/T in, wrench out; platform state in, torques
 out. The MuJoCo twin implements them (:mod:`fourarm.sim.twin`); a hardware driver (FRI for the
-LWR, the platforms' 500 Hz link) would implement the same four methods.
+LWR, the platforms' 500 Hz link) would implement the same four methods. Over the network the
+same seam is a set of ROS 2 topics (:mod:`fourarm.bridge`, ``docs/bridge.md``): a driver that
+publishes the readings and applies the commands there is driven by ``fourarm control``.
 """
 
 from __future__ import annotations

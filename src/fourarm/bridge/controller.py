@@ -244,11 +244,13 @@ class Controller:
 
     # ---------------------------------------------------------------- the run
 
-    def run(self) -> int:
-        """The trial: 0, or EXIT_DEVICES_LOST with :attr:`message`."""
+    def run(self, progress=None) -> int:
+        """The trial: 0, or EXIT_DEVICES_LOST with :attr:`message`. ``progress(done,
+        total)`` is called every second of trial time."""
         self.link.wait_matched(START_TIMEOUT_S, "devices")
         self._last: dict = {}
         chunk = max(1, int(round(CHUNK_S / self.dt)))
+        every = max(1, int(round(1.0 / self.dt)))
         lockstep = self.mode == "lockstep"
         # on the devices' clock the controller follows their pace; on its own it keeps one
         self.deadlines = dm = DeadlineMonitor(self.dt, follow=self.clock == "devices")
@@ -262,6 +264,8 @@ class Controller:
             dm.tick(time.monotonic())
             device_tick = self._control(got)
             done = self._log_rows(device_tick if lockstep else None)
+            if progress is not None and self.tick_count % every == 0:
+                progress(self.tick_count, self.n_ticks)
             if done or (self.tick_count % chunk == 0 and self.faulted):
                 break
         t = float(self.state.x[0].t_s)

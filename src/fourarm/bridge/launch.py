@@ -31,12 +31,14 @@ def at_rate(p: Params, rate_hz: int | None) -> Params:
 
 
 def control_to_dir(p: Params, out: Path, *, variant: str | None = None, seed: int = 0,
-                   participant: str = "devices", mcap: bool = False, **kw) -> tuple[int, dict,
-                                                                                     str]:
+                   participant: str = "devices", mcap: bool = False, progress: bool = False,
+                   **kw) -> tuple[int, dict, str]:
     """Run the controller (keywords of :class:`fourarm.bridge.controller.Controller`) and
     write its trial into ``out`` as ``fourarm run`` does (Parquet, metrics, figure, manifest;
-    MCAP with ``mcap``). Returns (exit status, metrics, message)."""
+    MCAP with ``mcap``; a progress bar with ``progress``). Returns (exit status, metrics,
+    message)."""
     from fourarm.bridge.controller import Controller
+    from fourarm.progress import progress_bar
     from fourarm.trial.folder import check_out_dir, replace_dir
     from fourarm.trial.run import trial_result, write_trial_files
 
@@ -46,7 +48,7 @@ def control_to_dir(p: Params, out: Path, *, variant: str | None = None, seed: in
         c = Controller(p, variant, **kw)
         t0 = time.perf_counter()
         try:
-            rc = c.run()
+            rc = c.run(progress_bar(f"{c.strategy.name:>3} {c.mode}") if progress else None)
         finally:
             c.link.close()
         result = trial_result(c, None, p, seed, time.perf_counter() - t0, name=participant)
