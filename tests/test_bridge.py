@@ -386,3 +386,16 @@ def test_the_scripted_operator_over_the_bridge_is_its_in_process_trial(tmp_path)
     a, b = _parquet(ref / "trial.parquet"), _parquet(out / "trial.parquet")
     assert a.num_rows == b.num_rows == 600
     assert [c for c in a.schema.names if not a[c].equals(b[c])] == []
+
+
+def test_a_stand_in_whose_controller_is_killed_ends_with_a_clear_message(tmp_path):
+    domain = 168
+    with _pair(_bridge_args(domain, "realtime", 30, give_up_s=1.5),
+               _bridge_args(domain, "realtime", 30) + ["--out", str(tmp_path / "c")]
+               ) as (serve, control):
+        _wait_serving(serve)
+        time.sleep(1.0)
+        control.kill()
+        _, err = serve.communicate(timeout=60)
+    assert serve.returncode == 4
+    assert "no commands from the controller for 1.5 s" in err
