@@ -399,3 +399,18 @@ def test_a_stand_in_whose_controller_is_killed_ends_with_a_clear_message(tmp_pat
         _, err = serve.communicate(timeout=60)
     assert serve.returncode == 4
     assert "no commands from the controller for 1.5 s" in err
+
+
+def test_bench_bridge_quick_reports_every_key(capsys):
+    from fourarm.cli import main
+
+    assert main(["bench", "--bridge", "--quick", "--json"]) == 0
+    r = json.loads(capsys.readouterr().out)
+    assert r["lockstep_over_in_process_ratio"] > 1  # the same trial, with the messages
+    for rate in (200, 1000):
+        v = r[f"realtime_{rate}hz"]
+        for k in ("period_p50_ms", "period_p99_ms", "period_max_ms", "controller_missed",
+                  "devices_missed", "late_commands", "round_trip_p50_ms", "round_trip_p99_ms",
+                  "round_trip_max_ms", "watchdog_events"):
+            assert v[k] is not None, (rate, k)
+        assert v["period_p50_ms"] == pytest.approx(1000.0 / rate, rel=0.2)
