@@ -113,12 +113,15 @@ class Controller:
         self.device_columns = np.array(L.DEVICE_COLUMNS)
         self.tick_count = 0
         self.message = ""
-        self._row_of_device_tick: dict[int, int] = {}
+        self._row_of_device_tick: dict[int, int] = {}  # device tick -> log row
+        self._last_device_tick = -1
+        self._last: dict = {}  # the newest usable sample of each state topic
+        self._t0_wall: float | None = None  # clock = stamps: the wall clock at trial time 0
+        self.deadlines = DeadlineMonitor(self.dt, follow=clock == "devices")
 
     def _warm(self) -> None:
         st = self.state  # compiled (or loaded) before the devices wait on us
         self._tick = specialized(control_tick, st, 0)
-        self._last_device_tick = -1
 
     # ---------------------------------------------------------------- views
 
@@ -248,14 +251,11 @@ class Controller:
         """The trial: 0, or EXIT_DEVICES_LOST with :attr:`message`. ``progress(done,
         total)`` is called every second of trial time."""
         self.link.wait_matched(START_TIMEOUT_S, "devices")
-        self._last: dict = {}
         chunk = max(1, int(round(CHUNK_S / self.dt)))
         every = max(1, int(round(1.0 / self.dt)))
         lockstep = self.mode == "lockstep"
-        # on the devices' clock the controller follows their pace; on its own it keeps one
-        self.deadlines = dm = DeadlineMonitor(self.dt, follow=self.clock == "devices")
+        dm = self.deadlines  # on the devices' clock it follows their pace, else keeps its own
         rc = 0
-        self._t0_wall = None
         while self.tick_count < self.n_ticks:
             got = self._wait_own_clock() if self.clock == "stamps" else self._wait_state()
             if got is None:
@@ -280,8 +280,6 @@ class Controller:
     def report(self) -> dict:
         """The bridge's side of the trial: mode, the controller's tick period (p50, p99,
         max, missed deadlines), the watchdog's events, the messages dropped as malformed."""
-        out = {"mode": self.mode, "rate_hz": round(1.0 / self.dt, 3),
-               "events": self.watchdog.events, "dropped": dict(self.link.dropped)}
-        if hasattr(self, "deadlines"):
-            out["period"] = self.deadlines.summary()
-        return out
+        return {"mode": self.mode, "clock": self.clock, "rate_hz": round(1.0 / self.dt, 3),
+                "period": self.deadlines.summary(), "events": self.watchdog.events,
+                "dropped": dict(self.link.dropped)}

@@ -142,6 +142,11 @@ class StandIn:
         step = got.get(link.CONTROLLER_STEP[0])
         return len(got) == len(self.commands) and int(step.tick) >= self.ticks
 
+    def _controller_gone(self) -> int:
+        self.message = (f"no commands from the controller for {self.watchdog.give_up_s:.1f} s: "
+                        "it is gone")
+        return 4
+
     def _hold(self) -> None:
         """The watchdog's hold: damping on the arms, no torque on the platforms."""
         ls = self.loop.state
@@ -192,9 +197,7 @@ class StandIn:
                 if more:
                     self.watchdog.fed(float(ls.x[0].t_s))
                 elif self.watchdog.check(float(ls.x[0].t_s)) and self.watchdog.gone():
-                    self.message = (f"no commands from the controller for "
-                                    f"{self.watchdog.give_up_s:.1f} s: it is gone")
-                    return 4
+                    return self._controller_gone()
             if self._stop(got):
                 return 0
             self.round_trips_s.append(time.monotonic() - t_pub)
@@ -234,9 +237,7 @@ class StandIn:
                 self.late += 1
                 if self.watchdog.check(t):
                     if self.watchdog.gone():
-                        self.message = (f"no commands from the controller for "
-                                        f"{self.watchdog.give_up_s:.1f} s: it is gone")
-                        return 4
+                        return self._controller_gone()
                     self._hold()  # else: the last command again (zero-order hold)
                     self.held += 1
             done = self._step(done)
