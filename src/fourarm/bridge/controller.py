@@ -251,6 +251,7 @@ class Controller:
         """The trial: 0, or EXIT_DEVICES_LOST with :attr:`message`. ``progress(done,
         total)`` is called every second of trial time."""
         self.link.wait_matched(START_TIMEOUT_S, "devices")
+        self.watchdog.fed(0.0)  # the silence counts from now, not from the start-up
         chunk = max(1, int(round(CHUNK_S / self.dt)))
         every = max(1, int(round(1.0 / self.dt)))
         lockstep = self.mode == "lockstep"
