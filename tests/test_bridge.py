@@ -24,6 +24,9 @@ SAMPLES = [
                   m.Pose(m.Point(-0.5, 0.45, 0.2), m.Quaternion(0.0, 0.0, 0.7071, 0.7071))),
     m.TwistStamped(m.Header(m.stamp(4.0), "world"),
                    m.Twist(m.Vector3(0.1, 0.0, -0.1), m.Vector3(0.0, 1.0, 0.0))),
+    m.Step(m.Header(m.stamp(0.3), "world"), 7, 0.1 + 0.2, [0.3, 0.3, 0.295, 0.3],
+           [0.01, -0.02], 2, False),
+    m.LogRow(m.Header(m.stamp(0.3), "world"), 7, [0.5, float("inf"), -1e-300], True),
 ]
 
 
@@ -376,7 +379,8 @@ def test_stamps_need_realtime():
 def test_the_scripted_operator_over_the_bridge_is_its_in_process_trial(tmp_path):
     """The stand-in's other operator path (an operator acting from Python each tick)."""
     ref, out = tmp_path / "ref", tmp_path / "bridge"
-    common = ["--strategy", "C", "--participant", "scripted", "--max-time-s", "3", "--quiet"]
+    common = ["--strategy", "C", "--participant", "scripted", "--max-time-s", "3", "--quiet",
+              "--mcap"]
     r = subprocess.run([*FOURARM, "run", *common, "--out", str(ref)], capture_output=True,
                        text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-1500:]
@@ -386,6 +390,15 @@ def test_the_scripted_operator_over_the_bridge_is_its_in_process_trial(tmp_path)
     a, b = _parquet(ref / "trial.parquet"), _parquet(out / "trial.parquet")
     assert a.num_rows == b.num_rows == 600
     assert [c for c in a.schema.names if not a[c].equals(b[c])] == []
+    from mcap.reader import make_reader
+
+    def topic_counts(path):  # the bridge's MCAP: the same topics and messages as run's
+        with open(path, "rb") as f:
+            stats = make_reader(f).get_summary().statistics
+        return dict(stats.channel_message_counts), stats.message_count
+
+    assert topic_counts(out / "trial.mcap") == topic_counts(ref / "trial.mcap")
+    assert topic_counts(out / "trial.mcap")[1] == 10 * 600
 
 
 def test_a_stand_in_whose_controller_is_killed_ends_with_a_clear_message(tmp_path):
