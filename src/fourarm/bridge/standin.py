@@ -21,7 +21,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-from numba import typeof, types
 
 from fourarm.bridge import codec, link
 from fourarm.bridge import messages as m
@@ -105,8 +104,8 @@ class StandIn:
         if isinstance(self.op, VirtualParticipant):
             calls.append((participant_act, ls, self.op.model, self.op.rng, self.op.leg_rng))
         for fn, *args in calls:
-            loop._specialized[fn] = specialized(fn, *args)
-        hold_records.compile((typeof(ls.k), typeof(ls.x), typeof(ls.out), types.boolean))
+            loop.prepare(fn, *args)
+        self._hold_records = specialized(hold_records, ls.k, ls.x, ls.out, True)
 
     # ---------------------------------------------------------------- one tick
 
@@ -150,7 +149,7 @@ class StandIn:
     def _hold(self) -> None:
         """The watchdog's hold: damping on the arms, no torque on the platforms."""
         ls = self.loop.state
-        hold_records(ls.k, ls.x, ls.out, True)
+        self._hold_records(ls.k, ls.x, ls.out, True)
 
     def _step(self, done_before: bool) -> bool:
         """Apply the command in ``ls.out`` and advance one tick; returns the operator's

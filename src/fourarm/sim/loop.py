@@ -476,10 +476,15 @@ class ClosedLoop:
         """Call the compiled ``dispatcher`` with ``args`` through its machine code for their
         types, looked up once per loop (:func:`fourarm.jit.specialized`): a driver calls it
         tick after tick with the same loop state."""
+        return self.prepare(dispatcher, *args)(*args)
+
+    def prepare(self, dispatcher, *args):
+        """The machine code of ``dispatcher`` for the types of ``args``, compiled (or loaded
+        from the cache) now and kept for :meth:`compiled`; nothing runs."""
         fn = self._specialized.get(dispatcher)
         if fn is None:
             fn = self._specialized[dispatcher] = specialized(dispatcher, *args)
-        return fn(*args)
+        return fn
 
     def advance(self, max_ticks: int) -> int:
         """Up to ``max_ticks`` ticks, stopping early at the time limit or when the operator is
